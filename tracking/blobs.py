@@ -53,13 +53,17 @@ def match_stereo_blobs(
     right: Blobs,
     opts: StereoMatchOptions | None = None,
     expected: np.ndarray | None = None,
+    depth_window: tuple[float, float] | None = None,
 ) -> StereoBlobs:
     """Pair left/right blobs (epipolar, size, shape, depth) and triangulate them.
 
     ``rig`` must have the left camera as its world frame.  ``expected`` (E,3)
     are predicted entity positions: among pairings that all satisfy the
     epipolar constraint (two hands at one image row) the one whose 3D point
-    lies closest to a prediction wins.
+    lies closest to a prediction wins.  ``depth_window`` (z_min, z_max)
+    narrows the depth range to where the person is: two hands at one image
+    row otherwise pair crosswise (the left hand's left blob with the right
+    hand's right blob) into a point a metre in front of the person.
     """
     opts = opts or StereoMatchOptions()
     nl, nr = len(left), len(right)
@@ -84,6 +88,8 @@ def match_stereo_blobs(
         & (depth <= opts.max_depth_m)
         & np.isfinite(X).all(axis=1)
     )
+    if depth_window is not None:
+        feasible &= (depth >= depth_window[0]) & (depth <= depth_window[1])
     cost = epi / opts.max_epipolar_px + np.log(area_ratio) + 0.5 * np.log(aspect_ratio)
     if expected is not None and len(expected):
         d = np.linalg.norm(X[:, None, :] - np.asarray(expected)[None], axis=2).min(axis=1)

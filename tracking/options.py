@@ -29,6 +29,12 @@ class SkinOptions:
     max_blobs: int = 12  # the largest ones are kept per image
     #: pixels skin-coloured this long without a break are static background (0 = off)
     static_skin_s: float = 1.0
+    #: after initialisation, narrow hue and saturation to the face's colour
+    #: (``skin.person_skin``): median +- person_sigmas robust std, with floors
+    person: bool = True
+    person_sigmas: float = 3.0
+    person_hue_floor: float = 6.0
+    person_sat_floor: float = 25.0
 
 
 @dataclass
@@ -45,6 +51,12 @@ class StereoMatchOptions:
     refine_depth: bool = True
     refine_search_px: int = 12  # NCC search along the rows around the centroids' disparity
     refine_rows_px: int = 4  # and across them (the rig is row-aligned to a few px)
+    #: pairs must lie within arm's reach + this in front of the person's depth
+    #: (the head's at initialisation, the torso's while tracking) and at most
+    #: ``window_behind_m`` behind it; False: only min/max_depth_m
+    depth_window: bool = True
+    window_front_m: float = 0.25
+    window_behind_m: float = 0.5
 
 
 @dataclass

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -31,6 +31,8 @@ def _hsv_ranges(opts: SkinOptions) -> list[tuple[np.ndarray, np.ndarray]]:
     lo, hi = opts.hue_centre - opts.hue_tolerance, opts.hue_centre + opts.hue_tolerance
     s, v = (opts.sat_min, opts.sat_max), (opts.val_min, opts.val_max)
     intervals = []
+    if hi < 0:  # wholly below 0 (a person's narrowed range): the same hues at the top
+        lo, hi = lo + 180, hi + 180
     if lo < 0:
         intervals += [(lo + 180, 179), (0, hi)]
     elif hi > 179:
@@ -78,3 +80,56 @@ def skin_blobs(bgr: np.ndarray, opts: SkinOptions | None = None) -> tuple[Blobs,
     """Skin blobs of a BGR image, and the mask they came from."""
     mask = skin_mask(bgr, opts)
     return find_blobs(mask, opts), mask
+
+
+def person_skin(
+    bgr: np.ndarray,
+    mask: np.ndarray,
+    centre_uv: np.ndarray,
+    radius_px: float,
+    opts: SkinOptions | None = None,
+) -> SkinOptions:
+    """Skin ranges narrowed to one person's face colour (IVT's range intersected).
+
+    IVT's fixed range also takes greyish-pink or dark-red clothing, wooden
+    furniture and cardboard; the face found at initialisation tells this
+    person's hue and saturation.  The face's pixels are the skin-mask pixels
+    within ``radius_px`` of ``centre_uv``; the new hue and saturation ranges
+    are their medians +- ``person_sigmas`` robust standard deviations (with
+    floors), kept inside the original range.  Too few face pixels: the
+    options are returned unchanged.
+    """
+    opts = opts or SkinOptions()
+    h, w = mask.shape
+    u0, v0 = float(centre_uv[0]), float(centre_uv[1])
+    r = max(float(radius_px), 2.0)
+    x0, x1 = max(int(u0 - r), 0), min(int(u0 + r) + 1, w)
+    y0, y1 = max(int(v0 - r), 0), min(int(v0 + r) + 1, h)
+    if x1 <= x0 or y1 <= y0:
+        return opts
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    inside = ((xx - u0) ** 2 + (yy - v0) ** 2 <= r * r) & (mask[y0:y1, x0:x1] > 0)
+    if int(inside.sum()) < 30:
+        return opts
+    hsv = cv2.cvtColor(bgr[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)[inside].astype(np.float64)
+    hue = np.where(hsv[:, 0] >= 90, hsv[:, 0] - 180, hsv[:, 0])  # unwrapped around 0 (red)
+    sat = hsv[:, 1]
+    k = opts.person_sigmas
+
+    def centre_and_half_width(x: np.ndarray, floor: float) -> tuple[float, float]:
+        med = float(np.median(x))
+        return med, max(floor, k * 1.4826 * float(np.median(np.abs(x - med))))
+
+    hc, dh = centre_and_half_width(hue, opts.person_hue_floor)
+    sc, ds = centre_and_half_width(sat, opts.person_sat_floor)
+    lo = max(opts.hue_centre - opts.hue_tolerance, int(np.floor(hc - dh)))
+    hi = min(opts.hue_centre + opts.hue_tolerance, int(np.ceil(hc + dh)))
+    if hi < lo:
+        return opts
+    return replace(
+        opts,
+        hue_centre=int(round(0.5 * (lo + hi))),
+        hue_tolerance=int(np.ceil(0.5 * (hi - lo))),
+        sat_min=max(opts.sat_min, int(np.floor(sc - ds))),
+        sat_max=min(opts.sat_max, int(np.ceil(sc + ds))),
+    )

@@ -38,10 +38,10 @@ from bimimic.tracking.likelihood import (
     nearest_on_segment,
     partitioned_log_likelihood,
 )
-from bimimic.tracking.options import TrackerOptions
+from bimimic.tracking.options import SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
-from bimimic.tracking.skin import Blobs, find_blobs, skin_mask
+from bimimic.tracking.skin import Blobs, find_blobs, person_skin, skin_mask
 
 #: Estimated joints per arm (theta3..theta6), as named in the Demonstration.
 ARM_STATE_JOINTS: tuple[str, ...] = (
@@ -185,6 +185,7 @@ class BodyTracker:
         self.prev_ess = 1.0
         self._anchor: np.ndarray | None = None  # (4,) smoothed torso x, y, z, yaw
         self._anchor_n = 0  # estimates averaged into the anchor
+        self._skin = self.opts.skin  # narrowed to the person's face colour once it is found
         self._setup_model()
 
     # ------------------------------------------------------------------ model
@@ -392,7 +393,7 @@ class BodyTracker:
         o = self.opts
         blobs, masks = [], []
         for k, img in enumerate((left, right)):
-            mask = skin_mask(img, o.skin)
+            mask = skin_mask(img, self._skin)
             mask = self._remove_static_skin(k, mask)
             blobs.append(find_blobs(mask, o.skin))
             masks.append(mask)
@@ -456,6 +457,7 @@ class BodyTracker:
             # the head (or everything) was gone too long: start again from the blobs
             self.pf = None
             self._anchor, self._anchor_n = None, 0
+            self._skin = self.opts.skin
             self.prev_estimates = []
             self.ids = IdentityTracker(self.dt, self.opts.identity)
             self.missing_head = self._lost = 0
@@ -478,21 +480,26 @@ class BodyTracker:
             }
         self.ids.predict()
         expected = np.array(list(model_pred.values())) if model_pred else None
-        obs = match_stereo_blobs(self.track_rig, bl, br, self.opts.stereo, expected)
-        if self.opts.stereo.refine_depth and len(obs):
-            greys = (
-                cv2.cvtColor(left, cv2.COLOR_BGR2GRAY),
-                cv2.cvtColor(right, cv2.COLOR_BGR2GRAY),
-            )
-            obs = refine_stereo_depth(self.track_rig, obs, bl, br, greys, masks, self.opts.stereo)
+        so = self.opts.stereo
+        window = None
+        if self.pf is not None and so.depth_window:
+            window = self._depth_window(float(self.prev_estimates[-1][2]))
+        obs = self._stereo(bl, br, left, right, masks, expected, window)
         started_now = False
         if self.pf is None:
             assignment = initial_assignment(obs, self.body.height_m)
+            if "head" in assignment and so.depth_window:
+                # pair again where the head says the person is, and look again
+                window = self._depth_window(float(obs.points[assignment["head"], 2]))
+                obs = self._stereo(bl, br, left, right, masks, None, window)
+                assignment = initial_assignment(obs, self.body.height_m)
             if "head" not in assignment:
                 self.timers.add("cues", t0)
                 return self._empty_result(index, t, (bl, br), obs, masks)
             self._start(obs, assignment)
             self._release_blobs((bl, br), obs, assignment)
+            if self.opts.skin.person:
+                self._skin = self._learn_person_skin(left, masks[0])
             observed = {
                 n: obs.points[k].copy() if n in assignment else None
                 for n, k in [(n, assignment.get(n)) for n in ("head", "left", "right")]
@@ -597,6 +604,34 @@ class BodyTracker:
         return self._result(
             index, t, estimate, observed, grads, ess, best, (bl, br), obs, masks, hands_particles
         )
+
+    def _learn_person_skin(self, left: np.ndarray, mask: np.ndarray) -> SkinOptions:
+        """This person's skin ranges from the face (the model's head sphere in the left image)."""
+        head = [lb for lb in self.spheres if lb.name == "head"]
+        if not head:
+            return self.opts.skin
+        c = self.model_points(self.pf.estimate()[None])["head"]
+        uv = project_points(self.views[0], c[:, None, :])[0, 0]
+        r_px = 0.8 * head[0].r_start * self.track_rig.left.K[0, 0] / float(c[0, 2])
+        return person_skin(left, mask, uv, r_px, self.opts.skin)
+
+    def _depth_window(self, z: float) -> tuple[float, float]:
+        """Depths (left camera z) where this person's head and hands can be."""
+        so = self.opts.stereo
+        reach = self.body.upper_arm + self.body.forearm + self.body.tcp_distance
+        return z - reach - so.window_front_m, z + so.window_behind_m
+
+    def _stereo(self, bl, br, left, right, masks, expected, window) -> StereoBlobs:
+        """Blob pairs, triangulated, with the refined depths."""
+        so = self.opts.stereo
+        obs = match_stereo_blobs(self.track_rig, bl, br, so, expected, window)
+        if so.refine_depth and len(obs):
+            greys = (
+                cv2.cvtColor(left, cv2.COLOR_BGR2GRAY),
+                cv2.cvtColor(right, cv2.COLOR_BGR2GRAY),
+            )
+            obs = refine_stereo_depth(self.track_rig, obs, bl, br, greys, masks, so)
+        return obs
 
     def _resample(self, parts: np.ndarray, beta: float) -> None:
         """Resample whole particles by the full weights, then, if partitioned, each arm by its own.
