@@ -39,6 +39,15 @@ class StereoBlobs:
     def __len__(self) -> int:
         return len(self.points)
 
+    def concat(self, other: StereoBlobs) -> StereoBlobs:
+        """Both sets of pairs (the indices then refer to two different blob lists)."""
+        return StereoBlobs(
+            *(
+                np.concatenate([getattr(self, f.name), getattr(other, f.name)])
+                for f in dataclasses.fields(self)
+            )
+        )
+
     @classmethod
     def empty(cls) -> StereoBlobs:
         z = np.zeros(0, dtype=np.intp)
@@ -186,6 +195,7 @@ class IdentityTracker:
         acquire: dict[str, tuple[np.ndarray, float, np.ndarray | None]] | None = None,
         allowed: dict[str, tuple[np.ndarray, float, float]] | None = None,
         radius_limits: dict[str, tuple[float, float]] | None = None,
+        candidates: dict[str, np.ndarray] | None = None,
     ) -> dict[str, np.ndarray | None]:
         """Assign this frame's points to the entities; returns c_i (None when missing).
 
@@ -199,6 +209,7 @@ class IdentityTracker:
         torso: a skin-coloured object in the background is then never taken
         for a hand.  ``radius_limits``: the metric blob radius an entity's
         point may have (a hand is not the size of a head or a poster).
+        ``candidates`` maps an entity to a (K,) mask of the points it may take.
         """
         o = self.opts
         model = model or {}
@@ -228,6 +239,8 @@ class IdentityTracker:
                     ok[r] &= obs.points[:, 2] <= zmax
                 if n not in self.tracks and acquire and n in acquire and acquire[n][2] is not None:
                     ok[r] &= acquire[n][2]
+                if candidates and n in candidates:
+                    ok[r] &= candidates[n]
                 if radius_limits and n in radius_limits:
                     lo, hi = radius_limits[n]
                     ok[r] &= (obs.radius_m >= lo) & (obs.radius_m <= hi)

@@ -64,6 +64,9 @@ class IdentityOptions:
     """Constant-velocity Kalman filters that keep head / hand identities."""
 
     gate_m: float = 0.25  # a point further than this from the prediction is not that entity
+    #: pair the hand blobs again with the model's head and neck cut out of the
+    #: masks where a hand is near the head (a hand merged with the face)
+    split_head: bool = True
     process_noise: float = 2.0  # m/s^2 white acceleration (std)
     measurement_noise_m: float = 0.02
     model_weight: float = 0.5  # blend of body-model and Kalman prediction for hands
@@ -115,6 +118,11 @@ class LikelihoodOptions:
     hand_surface_radii: float = 0.0
     use_gradient: bool = True
     use_distance: bool = True
+    #: skin-region cue (tracking.region): each hand's TCP and fingertip end
+    #: should project onto skin in both images; px distance to the nearest
+    #: skin pixel, capped (0 = off)
+    region_sigma_px: float = 6.0
+    region_cap_px: float = 18.0
     #: "none": the paper's formula; "range": each term scaled to [0,1] over the
     #: particles per frame, as IVT's demos do (adaptive sharpness)
     normalisation: str = "none"

@@ -40,6 +40,7 @@ from bimimic.tracking.likelihood import (
 )
 from bimimic.tracking.options import SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
+from bimimic.tracking.region import region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
 from bimimic.tracking.skin import Blobs, find_blobs, person_skin, skin_mask
 
@@ -279,7 +280,11 @@ class BodyTracker:
         return out / len(self.views)
 
     def _likelihood(
-        self, state: np.ndarray, observed: dict[str, np.ndarray | None], gradients: list[np.ndarray]
+        self,
+        state: np.ndarray,
+        observed: dict[str, np.ndarray | None],
+        gradients: list[np.ndarray],
+        regions: list[np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Per-partition (P,3) log-likelihood terms (torso, left, right), per-limb g, points."""
         pts = self.model_points(state)
@@ -298,6 +303,17 @@ class BodyTracker:
         d = np.stack(terms, axis=1)
         g = self._limb_gradients(pts, gradients)
         parts = partitioned_log_likelihood(d, g, self.limb_part, self.opts.likelihood)
+        if regions is not None and lo.region_sigma_px > 0:
+            for k, arm in ((1, "left"), (2, "right")):
+                wrist, tcp = pts[f"{arm}_wrist"], pts[f"{arm}_hand"]
+                tip = wrist + self.hand_end_ratio * (tcp - wrist)
+                parts[:, k] += region_term(
+                    self.views,
+                    regions,
+                    np.stack([tcp, tip], axis=1),
+                    lo.region_cap_px,
+                    lo.region_sigma_px,
+                )
         return parts + self._torso_prior(state)[:, None] * (np.arange(3) == 0), g, pts
 
     def _torso_prior(self, state: np.ndarray) -> np.ndarray:
@@ -425,10 +441,82 @@ class BodyTracker:
             p[skin == 0] = 0.0  # one frame without skin and the pixel is not background
         if self.pf is None:
             return mask  # not initialised yet: the head and hands are still to be found
+        self._keep_person(cam)
         bg = self._persist[cam] >= 0.95
         out = mask.copy()
         out[bg] = 0
         return out
+
+    def _side_y(self, points: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """Body-frame y (the person's left is +) of tracking-frame points."""
+        R, o = body_to_track(state[None])
+        return (points - o[0]) @ R[0][:, 1]
+
+    def _hand_pairs_off_head(self, masks, left, right, pred, window) -> StereoBlobs | None:
+        """Hand blob pairs with the model's head and neck cut out of the skin masks.
+
+        A hand in front of or beside the face merges with the face's blob, and
+        the merged blob pairs badly or not at all: the hand is lost exactly
+        while it pours or drinks.  Where a predicted hand is near the predicted
+        head in the left image, the projected head sphere and neck (the model's,
+        slightly widened) are erased from both masks and the blobs that remain
+        are paired again.  None where no hand is near the head.
+        """
+        f = float(self.track_rig.left.K[0, 0])
+        L = self.body.lengths
+        head = pred["head"][0]
+        r_head = L["head_radius"] * f / max(float(head[2]), 0.1)
+        uv = {
+            n: project_points(self.views[0], pred[n][:, None, :])[0, 0]
+            for n in ("head", "left_hand", "right_hand")
+        }
+        near = [
+            np.linalg.norm(uv[f"{a}_hand"] - uv["head"]) < 2.5 * r_head
+            for a in ARMS
+            if np.isfinite(uv[f"{a}_hand"]).all()
+        ]
+        if not any(near):
+            return None
+        cut = []
+        for cam, m in enumerate(masks):
+            view = self.views[cam]
+            c = {
+                n: project_points(view, pred[n][:, None, :])[0, 0]
+                for n in ("head", "neck", "neck_top")
+            }
+            if not all(np.isfinite(v).all() for v in c.values()):
+                return None
+            out = m.copy()
+            ctr = tuple(int(round(v)) for v in c["head"])
+            cv2.circle(out, ctr, int(round(1.15 * r_head)), 0, -1)
+            r_neck = L["neck_radius"] * f / max(float(head[2]), 0.1)
+            p0 = tuple(int(round(v)) for v in c["neck"])
+            p1 = tuple(int(round(v)) for v in c["neck_top"])
+            cv2.line(out, p0, p1, 0, max(1, int(round(2.6 * r_neck))))
+            cut.append(out)
+        bl, br = (find_blobs(m, self._skin) for m in cut)
+        return self._stereo(bl, br, left, right, tuple(cut), None, window)
+
+    def _keep_person(self, cam: int) -> None:
+        """The person's own skin never becomes background: a standing person's face
+        (and a hand held still) is skin without a break for as long as they stay."""
+        if not self.prev_estimates:
+            return
+        pts = self.model_points(self.prev_estimates[-1][None])
+        view = self.views[cam]
+        p = self._persist[cam]
+        h, w = p.shape
+        f = float(self.track_rig.left.K[0, 0])
+        for name, r_m in (("head", 0.16), ("left_hand", 0.12), ("right_hand", 0.12)):
+            X = pts[name]
+            uv = project_points(view, X[:, None, :])[0, 0]
+            if not np.isfinite(uv).all():
+                continue
+            r = r_m * f / max(float(X[0, 2]), 0.1)
+            x0, x1 = max(int(uv[0] - r), 0), min(int(uv[0] + r) + 1, w)
+            y0, y1 = max(int(uv[1] - r), 0), min(int(uv[1] + r) + 1, h)
+            if x1 > x0 and y1 > y0:
+                p[y0:y1, x0:x1] = 0.0
 
     def _release_blobs(
         self, blobs: tuple[Blobs, Blobs], obs: StereoBlobs, assignment: dict[str, int]
@@ -547,12 +635,32 @@ class BodyTracker:
             H = self.body.height_m
             sizes = {a: (0.006 * H, 0.06 * H) for a in ARMS}
             sizes["head"] = (0.025 * H, 0.15 * H)
-            observed = self.ids.update(obs, model_pred, acquire, allowed, sizes)
+            candidates = None
+            if self.opts.identity.split_head:
+                split = self._hand_pairs_off_head(masks, left, right, pred, window)
+                if split is not None and len(split):
+                    n_full = len(obs)
+                    obs = obs.concat(split)
+                    candidates = {"head": np.arange(len(obs)) < n_full}
+                    side_y = np.concatenate([side_y, self._side_y(split.points, est)])
+                    for arm in acquire:
+                        if arm != "head":
+                            c, rad, own = acquire[arm]
+                            s_arm = self._side_y(split.points, est)
+                            own_s = (s_arm > -0.1 if arm == "left" else s_arm < 0.1) & (
+                                split.elongation <= self.opts.identity.max_hand_elongation
+                            )
+                            acquire[arm] = (c, rad, np.concatenate([own, own_s]))
+            observed = self.ids.update(obs, model_pred, acquire, allowed, sizes, candidates)
             gate = self.opts.filter.head_anchor_gate_m
             anchored = self._anchored_head()
             if gate > 0 and anchored is not None and observed["head"] is not None:
                 if np.linalg.norm(observed["head"] - anchored) > gate:
                     observed["head"] = None  # a hand, the held object or a merge, not the head
+        lo = self.opts.likelihood
+        regions = None
+        if lo.region_sigma_px > 0:
+            regions = [skin_closeness(m, lo.region_cap_px) for m in masks]
         t1 = self.timers.add("cues", t0)
 
         pf = self.pf
@@ -581,7 +689,7 @@ class BodyTracker:
             elif layer > 0:
                 pf.diffuse(self._diffusion_std(velocity) * (0.5**layer))
             t1 = self.timers.add("prediction", t1)
-            parts, _, _ = self._likelihood(pf.particles, observed, grads)
+            parts, _, _ = self._likelihood(pf.particles, observed, grads, regions)
             pf.weight(parts.sum(axis=1), betas[layer])
             t1 = self.timers.add("likelihood", t1)
             if layer < layers - 1:

@@ -1,0 +1,45 @@
+"""The skin-region cue: a hand's projection must lie on skin (after Azad et al.'s region cue).
+
+The distance cue needs a hand blob that was matched and identified; where a
+hand merges with the face or a held object, or its pair was rejected, the
+arm is left to the gradient cue alone and drifts.  The skin mask still shows
+where skin is: each hand's TCP and fingertip end, projected into both
+images, should fall on a skin pixel.  The cue is the distance to the
+nearest skin pixel, capped so that a hand hidden behind an object (no skin
+anywhere near any particle) costs every particle the same.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from bimimic.tracking.contour import ViewGeometry, bilinear_lookup, project_points
+
+
+def skin_closeness(mask: np.ndarray, cap_px: float) -> np.ndarray:
+    """uint8 image: 255 on skin, falling linearly to 0 at ``cap_px`` from the nearest skin pixel."""
+    if not mask.any():
+        return np.zeros(mask.shape, np.uint8)
+    d = cv2.distanceTransform(np.where(mask > 0, 0, 255).astype(np.uint8), cv2.DIST_L2, 3)
+    c = 255.0 * (1.0 - np.minimum(d, cap_px) / cap_px)
+    return c.astype(np.uint8)
+
+
+def region_term(
+    views: list[ViewGeometry],
+    closeness: list[np.ndarray],
+    points: np.ndarray,
+    cap_px: float,
+    sigma_px: float,
+) -> np.ndarray:
+    """(P,) log-likelihood -1/2 mean (d/sigma)^2 of points (P, M, 3) over both views.
+
+    d is each point's pixel distance to the nearest skin pixel, capped at
+    ``cap_px`` (outside the image: the cap).
+    """
+    total = np.zeros(points.shape[0])
+    for view, c in zip(views, closeness, strict=True):
+        d = cap_px * (1.0 - bilinear_lookup(c, project_points(view, points)))
+        total += np.mean((d / sigma_px) ** 2, axis=1, dtype=np.float64)
+    return -0.5 * total / len(views)
