@@ -21,7 +21,9 @@ def skin_closeness(mask: np.ndarray, cap_px: float) -> np.ndarray:
     """uint8 image: 255 on skin, falling linearly to 0 at ``cap_px`` from the nearest skin pixel."""
     if not mask.any():
         return np.zeros(mask.shape, np.uint8)
-    d = cv2.distanceTransform(np.where(mask > 0, 0, 255).astype(np.uint8), cv2.DIST_L2, 3)
+    d = cv2.distanceTransform(
+        np.where(mask > 0, 0, 255).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE
+    )
     c = 255.0 * (1.0 - np.minimum(d, cap_px) / cap_px)
     return c.astype(np.uint8)
 

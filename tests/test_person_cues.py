@@ -1,0 +1,103 @@
+"""The cues added to IVT's: the person's own skin range, the skin-region cue, the depth window."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy.ndimage import distance_transform_edt
+
+from bimimic.calibration.rig import default_rig, project
+from bimimic.tracking.blobs import match_stereo_blobs
+from bimimic.tracking.contour import ViewGeometry
+from bimimic.tracking.options import SkinOptions
+from bimimic.tracking.region import region_term, skin_closeness
+from bimimic.tracking.skin import find_blobs, person_skin, skin_mask
+
+SKIN_BGR = (86, 104, 145)  # a skin tone of the synthetic people (saturation ~104)
+SLEEVE_BGR = (118, 112, 140)  # a greyish-pink garment: inside IVT's range (saturation ~51)
+
+
+def _scene() -> np.ndarray:
+    img = np.full((240, 320, 3), (60, 70, 50), np.uint8)
+    cv2.circle(img, (160, 60), 30, SKIN_BGR, -1)  # face
+    cv2.rectangle(img, (40, 100), (120, 130), SLEEVE_BGR, -1)  # forearm in a sleeve
+    cv2.circle(img, (130, 115), 15, SKIN_BGR, -1)  # hand at its end
+    return img
+
+
+def test_person_skin_drops_skin_coloured_sleeves_and_keeps_the_hand() -> None:
+    img = _scene()
+    base = SkinOptions()
+    mask = skin_mask(img, base)
+    assert mask[115, 80] > 0  # IVT's range takes the sleeve ...
+    assert len(find_blobs(mask, base)) == 2  # ... and the hand merges with it
+    opts = person_skin(img, mask, np.array([160.0, 60.0]), 24.0, base)
+    narrowed = skin_mask(img, opts)
+    assert narrowed[115, 80] == 0
+    blobs = find_blobs(narrowed, opts)
+    assert len(blobs) == 2  # face and hand, apart
+    hand = int(np.argmin(blobs.areas))
+    np.testing.assert_allclose(blobs.centroids[hand], (130, 115), atol=1.0)
+    # the narrowed range stays inside IVT's
+    assert opts.sat_min >= base.sat_min and opts.sat_max <= base.sat_max
+    assert opts.hue_tolerance <= base.hue_tolerance
+
+
+def test_person_skin_without_a_face_keeps_the_options() -> None:
+    img = _scene()
+    mask = skin_mask(img)
+    base = SkinOptions()
+    assert person_skin(img, mask, np.array([300.0, 220.0]), 10.0, base) == base
+
+
+def test_skin_closeness_is_the_euclidean_distance_to_skin() -> None:
+    """Against scipy's exact Euclidean distance transform, capped."""
+    mask = np.zeros((120, 160), np.uint8)
+    cv2.circle(mask, (50, 60), 12, 255, -1)
+    cv2.rectangle(mask, (110, 20), (130, 90), 255, -1)
+    cap = 18.0
+    ref = np.minimum(distance_transform_edt(mask == 0), cap)
+    ours = cap * (1.0 - skin_closeness(mask, cap).astype(np.float64) / 255.0)
+    assert np.abs(ours - ref).max() < 0.1  # uint8 quantisation: cap / 255
+    assert not skin_closeness(np.zeros((10, 10), np.uint8), cap).any()
+
+
+def test_region_term_is_zero_on_skin_and_capped_far_away() -> None:
+    rig = default_rig()
+    cam = rig.in_left_frame().left
+    view = ViewGeometry.of(cam, np.eye(3), np.zeros(3))
+    X = np.array([[0.0, 0.0, 2.0]])
+    uv = project(cam, X)[0]
+    mask = np.zeros((cam.size[1], cam.size[0]), np.uint8)
+    cv2.circle(mask, (int(round(uv[0])), int(round(uv[1]))), 10, 255, -1)
+    c = [skin_closeness(mask, 18.0)]
+    # points (P, M=1, 3): on skin, 8 px off the disc's edge, far away
+    px = 2.0 / cam.K[0, 0]  # metres per pixel at 2 m
+    P = np.array([[[0.0, 0.0, 2.0]], [[18 * px, 0.0, 2.0]], [[0.5, 0.0, 2.0]]])
+    r = region_term([view], c, P, cap_px=18.0, sigma_px=6.0)
+    assert abs(r[0]) < 1e-9
+    np.testing.assert_allclose(r[1], -0.5 * (8.0 / 6.0) ** 2, atol=0.1)
+    np.testing.assert_allclose(r[2], -0.5 * (18.0 / 6.0) ** 2, atol=1e-6)
+
+
+def test_depth_window_stops_crosswise_pairs_of_hands_at_one_row() -> None:
+    """Two hands at one image row: the left hand's left blob with the right hand's right
+    blob is a valid epipolar pair a metre in front of the person; the window drops it."""
+    rig = default_rig()
+    tr = rig.in_left_frame()
+    hands = [np.array([0.22, 0.3, 2.0]), np.array([-0.22, 0.3, 2.0])]
+    blobs = []
+    for cam in (tr.left, tr.right):
+        m = np.zeros((cam.size[1], cam.size[0]), np.uint8)
+        # the two hands' blobs differ in size between the views (a merge, a shadow):
+        # by size alone the crosswise pairing looks best
+        for X, r in zip(hands, (18, 12) if cam is tr.left else (12, 18), strict=True):
+            uv = project(cam, X[None])[0]
+            cv2.circle(m, (int(round(uv[0])), int(round(uv[1]))), r, 255, -1)
+        blobs.append(find_blobs(m, SkinOptions()))
+    loose = match_stereo_blobs(tr, *blobs)
+    window = match_stereo_blobs(tr, *blobs, depth_window=(2.0 - 1.0, 2.5))
+    assert (loose.points[:, 2] < 1.5).any()  # the crosswise pair
+    assert len(window) == 2
+    for X in hands:
+        assert np.linalg.norm(window.points - X, axis=1).min() < 0.15
