@@ -39,6 +39,10 @@ class StereoBlobs:
     def __len__(self) -> int:
         return len(self.points)
 
+    def subset(self, keep: np.ndarray) -> StereoBlobs:
+        """The pairs where ``keep`` (K,) is True."""
+        return StereoBlobs(*(getattr(self, f.name)[keep] for f in dataclasses.fields(self)))
+
     def concat(self, other: StereoBlobs) -> StereoBlobs:
         """Both sets of pairs (the indices then refer to two different blob lists)."""
         return StereoBlobs(
@@ -264,7 +268,9 @@ class IdentityTracker:
         for a, b in (("left", "right"), ("right", "left")):
             if a in self.tracks and a not in assigned and b in assigned:
                 k = assigned[b]
-                near = np.linalg.norm(pred[a] - obs.points[k]) <= gate[a]
+                # touching: both hands are expected at that blob, not a hand's gate apart
+                near = np.linalg.norm(pred[a] - obs.points[k]) <= min(gate[a], o.touch_m)
+                near &= np.linalg.norm(pred[a] - pred[b]) <= 2.0 * o.touch_m
                 big = obs.areas[k] >= o.merge_area_ratio * self.tracks[a].area
                 if allowed and a in allowed:
                     c, rad, zmax = allowed[a]

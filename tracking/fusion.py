@@ -23,12 +23,18 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def arm_from_hand(
-    body: BodyModel, arm: str, hand: np.ndarray, swivel: np.ndarray
+    body: BodyModel,
+    arm: str,
+    hand: np.ndarray,
+    swivel: np.ndarray,
+    tcp_distance: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """theta3..theta6 (N,4) placing the TCP at ``hand`` (N,3, body frame) with the swivel (N,).
 
-    Returns the angles and ``reachable`` (N,): False where the hand is out of
-    reach (then the arm is stretched toward it) or an angle leaves its limits.
+    ``tcp_distance`` (wrist -> point on the forearm's axis) places another
+    point of the hand there instead, e.g. the skin blob's centre.  Returns
+    the angles and ``reachable`` (N,): False where the hand is out of reach
+    (then the arm is stretched toward it) or an angle leaves its limits.
     """
     hand = np.atleast_2d(np.asarray(hand, np.float64))
     swivel = np.broadcast_to(np.asarray(swivel, np.float64), (len(hand),))
@@ -38,7 +44,7 @@ def arm_from_hand(
     S = body.offsets["right"][0] + body.offsets["right"][2]
     Lu = -body.offsets["right"][5][2]
     Lf = -body.offsets["right"][7][2]
-    Lt = body.tcp_distance
+    Lt = body.tcp_distance if tcp_distance is None else float(tcp_distance)
     Lft = Lf + Lt  # elbow -> TCP, straight along the forearm
     d_vec = hand - S
     d = np.linalg.norm(d_vec, axis=1)

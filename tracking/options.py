@@ -33,8 +33,9 @@ class SkinOptions:
     #: (``skin.person_skin``): median +- person_sigmas robust std, with floors
     person: bool = True
     person_sigmas: float = 3.0
-    person_hue_floor: float = 6.0
+    person_hue_floor: float = 6.0  # half widths at least
     person_sat_floor: float = 25.0
+    person_grow_px: int = 3  # IVT-range pixels this near the person's colour are kept
 
 
 @dataclass
@@ -43,7 +44,7 @@ class StereoMatchOptions:
 
     max_epipolar_px: float = 20.0
     max_area_ratio: float = 3.0  # larger / smaller
-    max_aspect_ratio: float = 2.5  # of the bounding boxes' w/h, larger / smaller
+    max_aspect_ratio: float = 4.0  # of the bounding boxes' w/h, larger / smaller (a hand merged with a held object in one view changes shape)
     min_depth_m: float = 0.4
     max_depth_m: float = 5.0
     #: depth of each pair from the median of the centroid, skin-mask NCC and
@@ -67,11 +68,16 @@ class IdentityOptions:
     #: pair the hand blobs again with the model's head and neck cut out of the
     #: masks where a hand is near the head (a hand merged with the face)
     split_head: bool = True
+    #: a piece left of the cut-out face is a tracked hand's only within this of
+    #: the body model's predicted hand
+    split_near_m: float = 0.12
     process_noise: float = 2.0  # m/s^2 white acceleration (std)
     measurement_noise_m: float = 0.02
     model_weight: float = 0.5  # blend of body-model and Kalman prediction for hands
     lost_after: int = 15  # frames without a match before the track is dropped
     merge_area_ratio: float = 1.4  # a blob this much larger than a hand may hold both hands
+    #: ... if both predicted hands lie within this of it (and of each other, x2)
+    touch_m: float = 0.12
     head_merge_ratio: float = 1.35  # a head blob this much larger than usual holds a hand too
     #: the head's skin blob (face + neck, hair on top) centres this fraction of
     #: the body height below the head sphere's centre (measured on renders, ~0.04)
@@ -116,6 +122,9 @@ class LikelihoodOptions:
     #: its ray: the visible skin lies in front of the hand's axis (pi/4 is the
     #: mean depth of a cylinder's visible half; 0 = off)
     hand_surface_radii: float = 0.0
+    #: f_i of a hand = wrist + this x (TCP - wrist): the skin blob centres at the
+    #: middle of the whole hand (0.5 hand lengths), beyond the TCP (0.4); 1 = the TCP
+    hand_blob_ratio: float = 1.25
     use_gradient: bool = True
     use_distance: bool = True
     #: skin-region cue (tracking.region): each hand's TCP and fingertip end

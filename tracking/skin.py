@@ -45,14 +45,43 @@ def _hsv_ranges(opts: SkinOptions) -> list[tuple[np.ndarray, np.ndarray]]:
     ]
 
 
-def skin_mask(bgr: np.ndarray, opts: SkinOptions | None = None) -> np.ndarray:
-    """Binary (0/255) skin mask of a BGR image, cleaned morphologically."""
-    opts = opts or SkinOptions()
-    hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+def _in_ranges(hsv: np.ndarray, opts: SkinOptions) -> np.ndarray:
     ranges = _hsv_ranges(opts)
     mask = cv2.inRange(hsv, ranges[0][0], ranges[0][1])
     for lo, hi in ranges[1:]:
         mask = cv2.bitwise_or(mask, cv2.inRange(hsv, lo, hi))
+    return mask
+
+
+def skin_mask(
+    bgr: np.ndarray,
+    opts: SkinOptions | None = None,
+    person: SkinOptions | None = None,
+    grow_box: tuple[int, int, int, int] | None = None,
+) -> np.ndarray:
+    """Binary (0/255) skin mask of a BGR image, cleaned morphologically.
+
+    With ``person`` (a narrowed range, :func:`person_skin`) only the
+    person's colours are skin.  Within ``grow_box`` (x0, y0, x1, y1: the
+    face) a pixel in ``opts``' range is also kept within ``person_grow_px``
+    of a person-coloured one (hysteresis): the face's rim, whose colour the
+    camera mixes with the background's, differs between the two views, and
+    without it the face's depth, and so the torso's, is biased by centimetres.
+    """
+    opts = opts or SkinOptions()
+    hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+    mask = _in_ranges(hsv, opts)
+    if person is not None:
+        core = _in_ranges(hsv, person)
+        if grow_box is not None and opts.person_grow_px > 0:
+            x0, y0, x1, y1 = grow_box
+            h, w = core.shape
+            x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+            if x1 > x0 and y1 > y0:
+                g = 2 * opts.person_grow_px + 1
+                k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (g, g))
+                core[y0:y1, x0:x1] = cv2.dilate(core[y0:y1, x0:x1], k)
+        mask = cv2.bitwise_and(mask, core)
     if opts.open_kernel > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (opts.open_kernel,) * 2)
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, k)
@@ -96,8 +125,11 @@ def person_skin(
     person's hue and saturation.  The face's pixels are the skin-mask pixels
     within ``radius_px`` of ``centre_uv``; the new hue and saturation ranges
     are their medians +- ``person_sigmas`` robust standard deviations (with
-    floors), kept inside the original range.  Too few face pixels: the
-    options are returned unchanged.
+    floors), kept inside the original range.  The face's shaded edge, whose
+    colour the camera mixes with the background's, falls outside: use the
+    result as ``person`` of :func:`skin_mask`, which keeps such pixels next
+    to the person's colour.  Too few face pixels: the options are returned
+    unchanged.
     """
     opts = opts or SkinOptions()
     h, w = mask.shape

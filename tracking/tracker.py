@@ -24,6 +24,7 @@ import numpy as np
 from bimimic.calibration.rig import StereoRig
 from bimimic.demonstration import ARMS
 from bimimic.tracking.blobs import (
+    ENTITIES,
     IdentityTracker,
     StereoBlobs,
     initial_assignment,
@@ -296,6 +297,9 @@ class BodyTracker:
             f = pts[f"{arm}_hand"]
             if c is not None and lo.hand_surface_radii:
                 c = c + lo.hand_surface_radii * self.hand_radius * c / np.linalg.norm(c)
+            if lo.hand_blob_ratio != 1.0:
+                wrist = pts[f"{arm}_wrist"]
+                f = wrist + lo.hand_blob_ratio * (f - wrist)
             if c is not None and lo.hand_axis:
                 wrist = pts[f"{arm}_wrist"]
                 f = nearest_on_segment(wrist, wrist + self.hand_end_ratio * (f - wrist), c)
@@ -377,7 +381,8 @@ class BodyTracker:
         hand_b = np.einsum("pji,pj->pi", R, target - o)  # R^T (x - o)
         swivel = swivel_ref + self.rng.standard_normal(n) * swivel_std
         # out of reach (the torso estimate is a little off): the arm stretches toward the hand
-        q4, _ = arm_from_hand(self.body, arm, hand_b, swivel)
+        ratio = self.opts.likelihood.hand_blob_ratio
+        q4, _ = arm_from_hand(self.body, arm, hand_b, swivel, ratio * self.body.tcp_distance)
         lo, hi = self.limits[ARM_SLICE[arm], 0], self.limits[ARM_SLICE[arm], 1]
         ok = np.isfinite(q4).all(axis=1)
         S[ok, ARM_SLICE[arm]] = np.clip(q4[ok], lo, hi)
@@ -409,7 +414,8 @@ class BodyTracker:
         o = self.opts
         blobs, masks = [], []
         for k, img in enumerate((left, right)):
-            mask = skin_mask(img, self._skin)
+            person = None if self._skin is o.skin else self._skin
+            mask = skin_mask(img, o.skin, person, self._face_box(k) if person else None)
             mask = self._remove_static_skin(k, mask)
             blobs.append(find_blobs(mask, o.skin))
             masks.append(mask)
@@ -446,11 +452,6 @@ class BodyTracker:
         out = mask.copy()
         out[bg] = 0
         return out
-
-    def _side_y(self, points: np.ndarray, state: np.ndarray) -> np.ndarray:
-        """Body-frame y (the person's left is +) of tracking-frame points."""
-        R, o = body_to_track(state[None])
-        return (points - o[0]) @ R[0][:, 1]
 
     def _hand_pairs_off_head(self, masks, left, right, pred, window) -> StereoBlobs | None:
         """Hand blob pairs with the model's head and neck cut out of the skin masks.
@@ -496,6 +497,20 @@ class BodyTracker:
             cut.append(out)
         bl, br = (find_blobs(m, self._skin) for m in cut)
         return self._stereo(bl, br, left, right, tuple(cut), None, window)
+
+    def _face_box(self, cam: int) -> tuple[int, int, int, int] | None:
+        """Image box (x0, y0, x1, y1) around the estimated head and neck in one camera."""
+        if not self.prev_estimates:
+            return None
+        pts = self.model_points(self.prev_estimates[-1][None])
+        X = pts["head"]
+        uv = project_points(self.views[cam], X[:, None, :])[0, 0]
+        if not np.isfinite(uv).all():
+            return None
+        r = 1.6 * self.body.lengths["head_radius"] * self.track_rig.left.K[0, 0]
+        r /= max(float(X[0, 2]), 0.1)
+        u, v = float(uv[0]), float(uv[1])
+        return int(u - r), int(v - r), int(u + r) + 1, int(v + 1.8 * r) + 1
 
     def _keep_person(self, cam: int) -> None:
         """The person's own skin never becomes background: a standing person's face
@@ -638,19 +653,32 @@ class BodyTracker:
             candidates = None
             if self.opts.identity.split_head:
                 split = self._hand_pairs_off_head(masks, left, right, pred, window)
+                if split is not None and len(split) and len(obs):
+                    # a blob away from the face is in both sets: keep only the new pieces
+                    gap = np.linalg.norm(split.points[:, None] - obs.points[None], axis=2)
+                    split = split.subset(gap.min(axis=1) > 0.03)
                 if split is not None and len(split):
                     n_full = len(obs)
                     obs = obs.concat(split)
-                    candidates = {"head": np.arange(len(obs)) < n_full}
-                    side_y = np.concatenate([side_y, self._side_y(split.points, est)])
+                    full = np.arange(len(obs)) < n_full
+                    # the pieces left of a cut-out face are for hands being tracked
+                    # into it, never for a lost hand (a fragment is no hand to start on)
+                    candidates = {n: full for n in ENTITIES if n not in self.ids.tracks}
+                    candidates["head"] = full
+                    # and only near where the model expects the hand (a face remnant
+                    # within a hand's gate is no hand)
+                    for arm in ARMS:
+                        if arm not in candidates:
+                            near = np.linalg.norm(obs.points - model_pred[arm], axis=1)
+                            candidates[arm] = full | (near <= self.opts.identity.split_near_m)
                     for arm in acquire:
                         if arm != "head":
                             c, rad, own = acquire[arm]
-                            s_arm = self._side_y(split.points, est)
-                            own_s = (s_arm > -0.1 if arm == "left" else s_arm < 0.1) & (
-                                split.elongation <= self.opts.identity.max_hand_elongation
+                            acquire[arm] = (
+                                c,
+                                rad,
+                                np.concatenate([own, np.zeros(len(split), bool)]),
                             )
-                            acquire[arm] = (c, rad, np.concatenate([own, own_s]))
             observed = self.ids.update(obs, model_pred, acquire, allowed, sizes, candidates)
             gate = self.opts.filter.head_anchor_gate_m
             anchored = self._anchored_head()
