@@ -101,3 +101,22 @@ def test_depth_window_stops_crosswise_pairs_of_hands_at_one_row() -> None:
     assert len(window) == 2
     for X in hands:
         assert np.linalg.norm(window.points - X, axis=1).min() < 0.15
+
+
+def test_fused_sampling_equals_projection_and_bilinear_lookup() -> None:
+    """The numba kernel = project_points (distortion and all) + bilinear_lookup."""
+    from bimimic.calibration.rig import armar_wide_rig
+    from bimimic.tracking.contour import bilinear_lookup, project_points
+    from bimimic.tracking.sampling import sample_image
+
+    rig = armar_wide_rig()  # strong distortion
+    tr = rig.in_left_frame()
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, (tr.right.size[1], tr.right.size[0]), dtype=np.uint8)
+    view = ViewGeometry.of(tr.right, np.eye(3), np.zeros(3))
+    X = rng.uniform([-1.5, -1.0, -0.5], [1.5, 1.0, 3.0], (20, 7, 3))  # some behind, some out
+    ref = bilinear_lookup(img, project_points(view, X))
+    ours = sample_image(view, img, X)
+    assert ours.shape == X.shape[:-1]
+    assert (ref > 0).mean() > 0.3 and (ref == 0).any()  # inside and outside both occur
+    np.testing.assert_allclose(ours, ref, atol=1e-5)

@@ -14,18 +14,31 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from bimimic.tracking.contour import ViewGeometry, bilinear_lookup, project_points
+from bimimic.tracking.contour import ViewGeometry
+from bimimic.tracking.sampling import sample_image
 
 
-def skin_closeness(mask: np.ndarray, cap_px: float) -> np.ndarray:
-    """uint8 image: 255 on skin, falling linearly to 0 at ``cap_px`` from the nearest skin pixel."""
+def skin_closeness(
+    mask: np.ndarray, cap_px: float, box: tuple[int, int, int, int] | None = None
+) -> np.ndarray:
+    """uint8 image: 255 on skin, falling linearly to 0 at ``cap_px`` from the nearest skin pixel.
+
+    ``box`` (x0, y0, x1, y1): computed there only (where the hands can be;
+    skin outside it is not seen), 0 elsewhere.
+    """
+    if box is not None:
+        h, w = mask.shape
+        x0, y0, x1, y1 = max(box[0], 0), max(box[1], 0), min(box[2], w), min(box[3], h)
+        out = np.zeros(mask.shape, np.uint8)
+        if x1 > x0 and y1 > y0:
+            out[y0:y1, x0:x1] = skin_closeness(mask[y0:y1, x0:x1], cap_px)
+        return out
     if not mask.any():
         return np.zeros(mask.shape, np.uint8)
-    d = cv2.distanceTransform(
-        np.where(mask > 0, 0, 255).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE
-    )
-    c = 255.0 * (1.0 - np.minimum(d, cap_px) / cap_px)
-    return c.astype(np.uint8)
+    d = cv2.distanceTransform(cv2.bitwise_not(mask), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    np.minimum(d, cap_px, out=d)
+    # 255 - 255 d / cap, rounded to uint8 in one pass (it takes |.|: hence the cap first)
+    return cv2.convertScaleAbs(d, alpha=-255.0 / cap_px, beta=255.0)
 
 
 def region_term(
@@ -42,6 +55,6 @@ def region_term(
     """
     total = np.zeros(points.shape[0])
     for view, c in zip(views, closeness, strict=True):
-        d = cap_px * (1.0 - bilinear_lookup(c, project_points(view, points)))
+        d = cap_px * (1.0 - sample_image(view, c, points))
         total += np.mean((d / sigma_px) ** 2, axis=1, dtype=np.float64)
     return -0.5 * total / len(views)

@@ -31,7 +31,7 @@ from bimimic.tracking.blobs import (
     match_stereo_blobs,
     refine_stereo_depth,
 )
-from bimimic.tracking.contour import ViewGeometry, bilinear_lookup, project_points
+from bimimic.tracking.contour import ViewGeometry, project_points
 from bimimic.tracking.fusion import arm_from_hand, reference_swivel
 from bimimic.tracking.gradient import gradient_image
 from bimimic.tracking.likelihood import (
@@ -43,6 +43,7 @@ from bimimic.tracking.options import SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
 from bimimic.tracking.region import region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
+from bimimic.tracking.sampling import sample_image
 from bimimic.tracking.skin import Blobs, find_blobs, person_skin, skin_mask
 
 #: Estimated joints per arm (theta3..theta6), as named in the Demonstration.
@@ -183,11 +184,12 @@ class BodyTracker:
         self.missing_hand = dict.fromkeys(ARMS, 0)
         self.missing_head = 0
         self._lost = 0  # frames in a row without any head or hand
-        self._persist: list[np.ndarray | None] = [None, None]
+        self._persist: list[np.ndarray | None] = [None, None]  # uint16 runs of skin frames
         self.prev_ess = 1.0
         self._anchor: np.ndarray | None = None  # (4,) smoothed torso x, y, z, yaw
         self._anchor_n = 0  # estimates averaged into the anchor
         self._skin = self.opts.skin  # narrowed to the person's face colour once it is found
+        self._prev_points: dict[str, np.ndarray] | None = None
         self._setup_model()
 
     # ------------------------------------------------------------------ model
@@ -270,12 +272,10 @@ class BodyTracker:
         out = np.zeros((P, len(self.cones) + len(self.spheres)))
         for view, g in zip(self.views, gradients, strict=True):
             X = _cone_silhouettes(start, end, *self.cone_r, view.centre, S)
-            out[:, : len(self.cones)] += bilinear_lookup(g, project_points(view, X)).mean(
-                axis=2, dtype=np.float64
-            )
+            out[:, : len(self.cones)] += sample_image(view, g, X).mean(axis=2, dtype=np.float64)
             for j, lb in enumerate(self.spheres):
                 X = _sphere_silhouette(pts[lb.start], lb.r_start, view.centre, 2 * S)
-                out[:, len(self.cones) + j] += bilinear_lookup(g, project_points(view, X)).mean(
+                out[:, len(self.cones) + j] += sample_image(view, g, X).mean(
                     axis=1, dtype=np.float64
                 )
         return out / len(self.views)
@@ -426,29 +426,32 @@ class BodyTracker:
         """Drop pixels that have been skin-coloured for ~``static_skin_s`` without a break.
 
         A wooden table, a cardboard box or a poster does not move; a hand
-        does.  Each pixel keeps an exponential average of "was skin" (time
-        constant ``static_skin_s``), reset by any frame where it is not skin;
-        above 0.95 it is background (after ~3 ``static_skin_s`` of unbroken
-        skin).  A frame with no skin at all (a dropout) leaves the map alone.
-        Every skin pixel of the first frame starts as background, except the
-        head and hands that the initialisation assigns.
+        does.  An exponential average of "was skin" (time constant
+        ``static_skin_s``), reset by any frame where the pixel is not skin,
+        passes 0.95 after n = ln 0.05 / ln(1 - dt / static_skin_s) frames of
+        unbroken skin (~3 ``static_skin_s``): each pixel counts its run of skin
+        frames (uint16) and is background from n on.  A frame with no skin at
+        all (a dropout) leaves the counts alone.  Every skin pixel of the first
+        frame starts as background, except the head and hands that the
+        initialisation assigns, and the person's own skin never becomes it.
         """
         o = self.opts.skin
         if o.static_skin_s <= 0:
             return mask
-        skin = (mask > 0).astype(np.float32)
+        a = self.dt / o.static_skin_s
+        n = 1 if a >= 1 else int(np.ceil(np.log(0.05) / np.log(1.0 - a)))
+        skin = mask > 0
         if self._persist[cam] is None:
-            self._persist[cam] = skin.copy()
+            self._persist[cam] = np.where(skin, np.uint16(min(n, 65535)), np.uint16(0))
         elif skin.any():  # an image without any skin (a dropout) says nothing about the background
-            a = np.float32(self.dt / o.static_skin_s)
-            p = self._persist[cam]
-            p *= 1 - a
-            p += a * skin
-            p[skin == 0] = 0.0  # one frame without skin and the pixel is not background
+            c = self._persist[cam]
+            np.minimum(c, 65534, out=c)
+            c += 1
+            c[~skin] = 0  # one frame without skin and the pixel is not background
         if self.pf is None:
             return mask  # not initialised yet: the head and hands are still to be found
         self._keep_person(cam)
-        bg = self._persist[cam] >= 0.95
+        bg = self._persist[cam] >= n
         out = mask.copy()
         out[bg] = 0
         return out
@@ -498,11 +501,27 @@ class BodyTracker:
         bl, br = (find_blobs(m, self._skin) for m in cut)
         return self._stereo(bl, br, left, right, tuple(cut), None, window)
 
+    def _hand_boxes(self, pred: dict[str, np.ndarray] | None) -> list[tuple | None]:
+        """Per camera, the image box where the skin-region cue can be asked (None: all)."""
+        if pred is None:
+            return [None, None]
+        margin = self.opts.likelihood.region_cap_px + 120.0  # the particles' spread and more
+        out = []
+        for view in self.views:
+            X = np.stack([pred["left_hand"][0], pred["right_hand"][0]])
+            uv = project_points(view, X)
+            if not np.isfinite(uv).all():
+                out.append(None)
+                continue
+            lo, hi = uv.min(axis=0) - margin, uv.max(axis=0) + margin
+            out.append((int(lo[0]), int(lo[1]), int(hi[0]) + 1, int(hi[1]) + 1))
+        return out
+
     def _face_box(self, cam: int) -> tuple[int, int, int, int] | None:
         """Image box (x0, y0, x1, y1) around the estimated head and neck in one camera."""
-        if not self.prev_estimates:
+        pts = self._prev_points
+        if pts is None:
             return None
-        pts = self.model_points(self.prev_estimates[-1][None])
         X = pts["head"]
         uv = project_points(self.views[cam], X[:, None, :])[0, 0]
         if not np.isfinite(uv).all():
@@ -515,9 +534,9 @@ class BodyTracker:
     def _keep_person(self, cam: int) -> None:
         """The person's own skin never becomes background: a standing person's face
         (and a hand held still) is skin without a break for as long as they stay."""
-        if not self.prev_estimates:
+        pts = self._prev_points
+        if pts is None:
             return
-        pts = self.model_points(self.prev_estimates[-1][None])
         view = self.views[cam]
         p = self._persist[cam]
         h, w = p.shape
@@ -566,6 +585,10 @@ class BodyTracker:
             self.missing_head = self._lost = 0
             self.missing_hand = dict.fromkeys(ARMS, 0)
         t0 = _time.perf_counter()
+        # the last estimate's body points, for the cues that look where the person was
+        self._prev_points = (
+            self.model_points(self.prev_estimates[-1][None]) if self.prev_estimates else None
+        )
         (bl, br), masks, grads = self.cues(left, right)
         model_pred: dict[str, np.ndarray] = {}
         velocity = np.zeros(12)
@@ -688,7 +711,10 @@ class BodyTracker:
         lo = self.opts.likelihood
         regions = None
         if lo.region_sigma_px > 0:
-            regions = [skin_closeness(m, lo.region_cap_px) for m in masks]
+            boxes = self._hand_boxes(pred if self.pf is not None and not started_now else None)
+            regions = [
+                skin_closeness(m, lo.region_cap_px, b) for m, b in zip(masks, boxes, strict=True)
+            ]
         t1 = self.timers.add("cues", t0)
 
         pf = self.pf
