@@ -189,11 +189,18 @@ def _disc_images(rig, points, radii):
     return imgs
 
 
-def test_crossing_hands_keep_identities() -> None:
-    """Two hands that cross in front of the body (and touch) never swap."""
+@pytest.mark.parametrize("shared_blob", ["centroid", "drop"])
+def test_crossing_hands_keep_identities(shared_blob: str) -> None:
+    """Two hands that cross in front of the body (and touch) never swap.
+
+    Touching, they form one blob: with "centroid" it is both hands' point, with
+    "drop" (the default) neither's, and both tracks coast through it.
+    """
+    from bimimic.tracking.options import IdentityOptions
+
     rig = default_rig()
     tr = rig.in_left_frame()
-    ids = IdentityTracker(dt=1 / 30)
+    ids = IdentityTracker(dt=1 / 30, opts=IdentityOptions(shared_blob=shared_blob))
     T = 40
     s = np.linspace(0, 1, T)
     # left hand (person's left = +x) moves to -x, right hand the other way, at different depths
@@ -213,6 +220,10 @@ def test_crossing_hands_keep_identities() -> None:
             if np.allclose(out["left"], out["right"]):
                 shared += 1  # touching hands: one blob serves both
                 continue
+        if out["left"] is None and out["right"] is None and len(obs) == 2:
+            assert {"left", "right"} <= set(ids.tracks)  # coasting, not lost
+            shared += 1  # touching hands: head + one merged blob, neither hand's point
+            continue
         for name, X, other in (("left", left[i], right[i]), ("right", right[i], left[i])):
             if out[name] is None:
                 missing += 1

@@ -287,6 +287,11 @@ class IdentityTracker:
             if name in assigned:
                 k = assigned[name]
                 z = obs.points[k]
+                if shared and o.shared_blob == "drop" and name in self.tracks:
+                    # two touching hands' centroid lies between them: it is neither
+                    # hand's c_i; the tracks coast, seen, and the region cue holds them
+                    self.tracks[name].missed = 0
+                    continue
                 if name in self.tracks:
                     t = self.tracks[name]
                     t.kf.update(z[:, None])

@@ -78,6 +78,8 @@ class IdentityOptions:
     merge_area_ratio: float = 1.4  # a blob this much larger than a hand may hold both hands
     #: ... if both predicted hands lie within this of it (and of each other, x2)
     touch_m: float = 0.12
+    #: a blob both hands share: "centroid" = it is both hands' c_i; "drop" = neither's
+    shared_blob: str = "drop"
     head_merge_ratio: float = 1.35  # a head blob this much larger than usual holds a hand too
     #: the head's skin blob (face + neck, hair on top) centres this fraction of
     #: the body height below the head sphere's centre (measured on renders, ~0.04)
@@ -87,6 +89,10 @@ class IdentityOptions:
     max_behind_torso_m: float = (
         0.2  # a hand is never further from the cameras than this behind its shoulder
     )
+
+    def __post_init__(self) -> None:
+        if self.shared_blob not in ("centroid", "drop"):
+            raise ValueError(f"shared_blob must be 'centroid' or 'drop', got {self.shared_blob!r}")
 
 
 @dataclass
@@ -153,6 +159,8 @@ class FilterOptions:
     #: diffusion std per frame: torso position (m), yaw (rad), arm joints (rad)
     diffusion_position_m: float = 0.01
     diffusion_yaw: float = 0.03
+    #: extrapolate an arm with its velocity also in frames without its hand point
+    coast_velocity: bool = False
     diffusion_joint: float = 0.06
     adaptive_gain: float = 1.0  # diffusion grows with recent motion by this gain
     min_diffusion_scale: float = 0.5

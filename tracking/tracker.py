@@ -724,6 +724,12 @@ class BodyTracker:
         for layer in range(layers):
             if layer == 0 and not started_now:
                 std = self._diffusion_std(velocity)
+                if not fo.coast_velocity:
+                    # an arm without its hand point is not extrapolated: nothing would
+                    # stop a last, noisy velocity from carrying it away
+                    for arm in ARMS:
+                        if observed[arm] is None:
+                            velocity[ARM_SLICE[arm]] = 0.0
                 pf.predict(velocity, std)
                 for arm in ARMS:
                     hand = observed[arm]
