@@ -200,7 +200,9 @@ def test_crossing_hands_keep_identities(shared_blob: str) -> None:
 
     rig = default_rig()
     tr = rig.in_left_frame()
-    ids = IdentityTracker(dt=1 / 30, opts=IdentityOptions(shared_blob=shared_blob))
+    # raw points (not Kalman-filtered): a shared blob is then the very same point
+    opts = IdentityOptions(shared_blob=shared_blob, filtered_points=False)
+    ids = IdentityTracker(dt=1 / 30, opts=opts)
     T = 40
     s = np.linspace(0, 1, T)
     # left hand (person's left = +x) moves to -x, right hand the other way, at different depths
@@ -232,3 +234,33 @@ def test_crossing_hands_keep_identities(shared_blob: str) -> None:
     assert swaps == 0
     assert shared >= 3  # the discs did merge for a while
     assert missing == 0
+
+
+def test_filtered_hand_points_average_out_depth_noise() -> None:
+    """A hand at rest whose triangulated depth jitters by 2 cm: the Kalman-filtered
+    c_i (the default) jitters less than the raw points, across the view nothing moves."""
+    from bimimic.tracking.blobs import StereoBlobs
+    from bimimic.tracking.options import IdentityOptions
+
+    rng = np.random.default_rng(5)
+    true = np.array([0.2, 0.3, 2.0])
+    out = {}
+    for filtered in (False, True):
+        ids = IdentityTracker(dt=1 / 30, opts=IdentityOptions(filtered_points=filtered))
+        pts = []
+        for i in range(60):
+            p = true + np.array([0.0, 0.0, 0.02]) * rng.standard_normal()
+            z = np.zeros(1, dtype=np.intp)
+            obs = StereoBlobs(
+                p[None], z, z.copy(), np.full(1, 900.0), np.zeros(1), np.full(1, 0.035), np.ones(1)
+            )
+            if i == 0:
+                ids.start(obs, {"left": 0})
+                continue
+            ids.predict()
+            pts.append(ids.update(obs)["left"])
+        out[filtered] = np.array(pts[10:])
+    raw, filt = out[False], out[True]
+    assert np.std(filt[:, 2]) < 0.7 * np.std(raw[:, 2])
+    assert abs(np.mean(filt[:, 2]) - true[2]) < 0.01
+    np.testing.assert_allclose(filt[:, :2], np.broadcast_to(true[:2], filt[:, :2].shape), atol=1e-6)

@@ -156,7 +156,8 @@ def _make_kalman(dt: float, opts: IdentityOptions, x0: np.ndarray):  # -> Kalman
         idx = [a, a + 3]
         Q[np.ix_(idx, idx)] = block
     kf.Q = Q
-    kf.R = np.eye(3) * opts.measurement_noise_m**2
+    # the tracking frame is the left camera's: z is depth, ~5x noisier than x, y
+    kf.R = np.diag([opts.measurement_noise_m**2] * 2 + [opts.depth_noise_m**2])
     kf.P = np.diag([opts.measurement_noise_m**2] * 3 + [0.5**2] * 3)
     kf.x = np.concatenate([x0, np.zeros(3)])[:, None]
     return kf
@@ -298,6 +299,10 @@ class IdentityTracker:
                     t.missed = 0
                     if not shared:
                         t.area = 0.8 * t.area + 0.2 * float(obs.areas[k])
+                    if o.filtered_points and name != "head":
+                        # the hand's c_i is its filtered position: the depth's
+                        # frame-to-frame noise (~1.5 cm) averaged out
+                        z = np.asarray(t.kf.x[:3, 0])
                 else:
                     self.tracks[name] = _Track(_make_kalman(self.dt, o, z), float(obs.areas[k]))
                 out[name] = z.copy()

@@ -72,7 +72,10 @@ class IdentityOptions:
     #: the body model's predicted hand
     split_near_m: float = 0.12
     process_noise: float = 2.0  # m/s^2 white acceleration (std)
-    measurement_noise_m: float = 0.02
+    measurement_noise_m: float = 0.015  # across the view (x, y of the left camera)
+    depth_noise_m: float = 0.03  # along it (z)
+    #: a hand's c_i is its Kalman-filtered position, not the raw triangulated point
+    filtered_points: bool = True
     model_weight: float = 0.5  # blend of body-model and Kalman prediction for hands
     lost_after: int = 15  # frames without a match before the track is dropped
     merge_area_ratio: float = 1.4  # a blob this much larger than a hand may hold both hands
