@@ -120,3 +120,60 @@ def test_fused_sampling_equals_projection_and_bilinear_lookup() -> None:
     assert ours.shape == X.shape[:-1]
     assert (ref > 0).mean() > 0.3 and (ref == 0).any()  # inside and outside both occur
     np.testing.assert_allclose(ours, ref, atol=1e-5)
+
+
+def test_hand_in_front_of_the_face_is_paired_with_the_head_cut_out() -> None:
+    """A hand beside the face merges with it into one blob, which gives no point near
+    the hand; with the model's head and neck cut out of the masks, the hand pairs."""
+    from bimimic.tracking.tracker import BodyTracker
+
+    rig = default_rig()
+    tracker = BodyTracker(rig, 1.75, seed=0)
+    state = np.zeros(12)
+    state[:3] = (0.0, 0.1, 2.0)  # torso origin in the left camera frame
+    pred = tracker.model_points(state[None])
+    head = pred["head"][0]
+    hand = head + np.array([0.13, 0.06, -0.06])  # beside the chin, a little nearer
+    pred["left_hand"] = hand[None]
+    tr = rig.in_left_frame()
+    images, masks = [], []
+    for cam in (tr.left, tr.right):
+        img = np.full((cam.size[1], cam.size[0], 3), (70, 90, 60), np.uint8)
+        for X, r_m in ((head, 0.1015), (hand, 0.045)):
+            uv = project(cam, X[None])[0]
+            r = int(round(cam.K[0, 0] * r_m / X[2]))
+            cv2.circle(img, (int(round(uv[0])), int(round(uv[1]))), r, SKIN_BGR, -1)
+        images.append(img)
+        masks.append(skin_mask(img))
+    full = match_stereo_blobs(tr, *(find_blobs(m) for m in masks))
+    assert len(full) == 1  # one merged blob
+    assert np.linalg.norm(full.points - hand, axis=1).min() > 0.07
+    split = tracker._hand_pairs_off_head(tuple(masks), *images, pred, None)
+    assert split is not None and len(split) >= 1
+    assert np.linalg.norm(split.points - hand, axis=1).min() < 0.05
+    # no hand near the head: nothing is cut
+    far = dict(pred, left_hand=(head + np.array([0.4, 0.5, 0.0]))[None])
+    assert tracker._hand_pairs_off_head(tuple(masks), *images, far, None) is None
+
+
+def test_arm_from_hand_places_another_point_of_the_forearm_axis() -> None:
+    """With tcp_distance = 1.25 x the TCP's, that point (not the TCP) reaches the target."""
+    from bimimic.tracking.body.fk import forward_kinematics_arm
+    from bimimic.tracking.body.model import build_body_model
+    from bimimic.tracking.fusion import arm_from_hand
+
+    body = build_body_model(1.75)
+    rng = np.random.default_rng(4)
+    target = np.array([0.3, -0.25, -0.2]) + rng.uniform(-0.08, 0.08, (50, 3))
+    swivel = rng.uniform(-0.5, 0.5, 50)
+    for arm, sign in (("left", -1.0), ("right", 1.0)):
+        tgt = target * np.array([1.0, sign, 1.0])
+        q4, ok = arm_from_hand(body, arm, tgt, swivel, 1.25 * body.tcp_distance)
+        assert ok.mean() > 0.9
+        q9 = np.zeros((50, 9))
+        q9[:, 2:6] = q4
+        pts = forward_kinematics_arm(body, arm, q9).points
+        wrist, tcp = pts[f"{arm}_wrist"], pts[f"{arm}_hand"]
+        point = wrist + 1.25 * (tcp - wrist)
+        np.testing.assert_allclose(point[ok], tgt[ok], atol=1e-6)
+        assert np.linalg.norm(tcp[ok] - tgt[ok], axis=1).min() > 0.01  # the TCP itself does not
