@@ -223,6 +223,23 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
         results.append(r)
+    by_task = {}
+    for (f, _), r in zip(outs, results, strict=True):
+        by_task.setdefault(f.parent.name, []).append(r)
+    per_task = {}
+    for task, rs in by_task.items():
+        t_e = np.concatenate([r["tracker"]["errors"] for r in rs]) * 1000
+        b_e = np.concatenate([r["baseline"]["errors"] for r in rs]) * 1000
+        per_task[task] = {
+            "tracker_hand_mean_mm": round(float(t_e.mean()), 2),
+            "baseline_hand_mean_mm": round(float(b_e.mean()), 2) if len(b_e) else None,
+            "tracker_swaps": int(sum(r["tracker"]["swaps"] for r in rs)),
+        }
+        print(
+            f"task {task:15s} tracker {t_e.mean():6.1f} mm, baseline "
+            f"{b_e.mean() if len(b_e) else float('nan'):6.1f} mm, tracker swaps "
+            f"{per_task[task]['tracker_swaps']}"
+        )
     te = np.concatenate([r["tracker"]["errors"] for r in results]) * 1000
     be = np.concatenate([r["baseline"]["errors"] for r in results]) * 1000
     tb = np.concatenate([r["tracker"]["body_errors"] for r in results]) * 1000
@@ -264,6 +281,7 @@ def main(argv: list[str] | None = None) -> int:
         "fps": round(n_frames / wall, 2),
         "baseline_fps": round(n_frames / sum(r["base_wall"] for r in results), 2),
         "ms_per_frame_by_stage": {k: round(v, 2) for k, v in stages.items()},
+        "per_task": per_task,
     }
     print(
         f"\ntracker : hand {summary['tracker_hand_mean_mm']} mm mean, {summary['tracker_hand_p95_mm']} mm p95, "
