@@ -1,0 +1,76 @@
+"""Benchmark: the likelihood's inner loop, fused numba sampling against numpy (Sec. 4's g_m).
+
+Per frame and layer the tracker projects every particle's contour points
+into both cameras and reads the gradient image there.  ``sample_image``
+(tracking/sampling.py: one numba loop doing the camera transform, OpenCV's
+distortion, the intrinsics and the bilinear look-up) against the numpy path
+``bilinear_lookup(image, project_points(view, X))`` on the same points: 200
+particles x 180 contour points (the default), on the ARMAR-III 4 mm lens
+(strong distortion), 640x480 uint8 image.  Times are the best of
+``--repeat`` runs; numba compile time is excluded (warm-up call).
+
+Run: .venv/bin/python benchmarks/contour_sampling.py [--particles 200] [--points 180] [--repeat 20]
+The last line printed is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+
+def _best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from bimimic.calibration.rig import armar_wide_rig
+    from bimimic.tracking.contour import ViewGeometry, bilinear_lookup, project_points
+    from bimimic.tracking.sampling import sample_image
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--particles", type=int, default=200)
+    p.add_argument("--points", type=int, default=180)
+    p.add_argument("--repeat", type=int, default=20)
+    args = p.parse_args(argv)
+
+    rig = armar_wide_rig().in_left_frame()
+    view = ViewGeometry.of(rig.left, np.eye(3), np.zeros(3))
+    rng = np.random.default_rng(0)
+    image = rng.integers(0, 256, (rig.left.size[1], rig.left.size[0]), dtype=np.uint8)
+    X = rng.uniform([-0.6, -0.6, 1.6], [0.6, 0.6, 2.4], (args.particles, args.points, 3))
+
+    ref = bilinear_lookup(image, project_points(view, X))
+    ours = sample_image(view, image, X)  # also the numba warm-up
+    max_diff = float(np.abs(ref - ours).max())
+
+    t_numpy = _best(lambda: bilinear_lookup(image, project_points(view, X)), args.repeat)
+    t_numba = _best(lambda: sample_image(view, image, X), args.repeat)
+    out = {
+        "benchmark": "contour_sampling",
+        "particles": args.particles,
+        "points_per_particle": args.points,
+        "numpy_ms": round(1000 * t_numpy, 3),
+        "numba_ms": round(1000 * t_numba, 3),
+        "speedup_numba_over_numpy": round(t_numpy / t_numba, 2),
+        "max_abs_difference": max_diff,
+    }
+    print(
+        f"{args.particles} particles x {args.points} points: numpy {out['numpy_ms']} ms, "
+        f"fused numba {out['numba_ms']} ms -> {out['speedup_numba_over_numpy']}x "
+        f"(max |difference| {max_diff:.1e})"
+    )
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
