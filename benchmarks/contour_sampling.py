@@ -2,7 +2,7 @@
 
 Per frame and layer the tracker projects every particle's contour points
 into both cameras and reads the gradient image there.  ``sample_image``
-(tracking/sampling.py: one numba loop doing the camera transform, OpenCV's
+(tracking/contour.py: one numba loop doing the camera transform, OpenCV's
 distortion, the intrinsics and the bilinear look-up) against the numpy path
 ``bilinear_lookup(image, project_points(view, X))`` on the same points: 200
 particles x 180 contour points (the default), on the ARMAR-III 4 mm lens
@@ -17,24 +17,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
+import timeit
 
 import numpy as np
 
 
 def _best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+    """Best wall time of ``repeat`` calls (s)."""
+    return min(timeit.repeat(fn, number=1, repeat=repeat))
 
 
 def main(argv: list[str] | None = None) -> int:
     from bimimic.calibration.rig import armar_wide_rig
-    from bimimic.tracking.contour import ViewGeometry, bilinear_lookup, project_points
-    from bimimic.tracking.sampling import sample_image
+    from bimimic.tracking.contour import (
+        ViewGeometry,
+        bilinear_lookup,
+        project_points,
+        sample_image,
+    )
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--particles", type=int, default=200)

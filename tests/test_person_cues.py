@@ -106,8 +106,7 @@ def test_depth_window_stops_crosswise_pairs_of_hands_at_one_row() -> None:
 def test_fused_sampling_equals_projection_and_bilinear_lookup() -> None:
     """The numba kernel = project_points (distortion and all) + bilinear_lookup."""
     from bimimic.calibration.rig import armar_wide_rig
-    from bimimic.tracking.contour import bilinear_lookup, project_points
-    from bimimic.tracking.sampling import sample_image
+    from bimimic.tracking.contour import bilinear_lookup, project_points, sample_image
 
     rig = armar_wide_rig()  # strong distortion
     tr = rig.in_left_frame()
@@ -148,12 +147,13 @@ def test_hand_in_front_of_the_face_is_paired_with_the_head_cut_out() -> None:
     full = match_stereo_blobs(tr, *(find_blobs(m) for m in masks))
     assert len(full) == 1  # one merged blob
     assert np.linalg.norm(full.points - hand, axis=1).min() > 0.07
-    split = tracker._hand_pairs_off_head(tuple(masks), *images, pred, None)
+    greys = tuple(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) for img in images)
+    split = tracker._hand_pairs_off_head(tuple(masks), greys, pred, None)
     assert split is not None and len(split) >= 1
     assert np.linalg.norm(split.points - hand, axis=1).min() < 0.05
     # no hand near the head: nothing is cut
     far = dict(pred, left_hand=(head + np.array([0.4, 0.5, 0.0]))[None])
-    assert tracker._hand_pairs_off_head(tuple(masks), *images, far, None) is None
+    assert tracker._hand_pairs_off_head(tuple(masks), greys, far, None) is None
 
 
 def test_arm_from_hand_places_another_point_of_the_forearm_axis() -> None:

@@ -14,8 +14,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from bimimic.tracking.contour import ViewGeometry
-from bimimic.tracking.sampling import sample_image
+from bimimic.tracking.contour import ViewGeometry, sample_image
 
 
 def skin_closeness(

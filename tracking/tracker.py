@@ -31,7 +31,13 @@ from bimimic.tracking.blobs import (
     match_stereo_blobs,
     refine_stereo_depth,
 )
-from bimimic.tracking.contour import ViewGeometry, project_points
+from bimimic.tracking.contour import (
+    ViewGeometry,
+    contour_uv,
+    gradient_scores,
+    project_points,
+    sample_image,
+)
 from bimimic.tracking.fusion import arm_from_hand, reference_swivel
 from bimimic.tracking.gradient import gradient_image
 from bimimic.tracking.likelihood import (
@@ -43,7 +49,6 @@ from bimimic.tracking.options import SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
 from bimimic.tracking.region import region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
-from bimimic.tracking.sampling import sample_image
 from bimimic.tracking.skin import Blobs, find_blobs, person_skin, skin_mask
 
 #: Estimated joints per arm (theta3..theta6), as named in the Demonstration.
@@ -190,6 +195,7 @@ class BodyTracker:
         self._anchor_n = 0  # estimates averaged into the anchor
         self._skin = self.opts.skin  # narrowed to the person's face colour once it is found
         self._prev_points: dict[str, np.ndarray] | None = None
+        self._greys: tuple[np.ndarray, np.ndarray] | None = None  # this frame's, from cues()
         self._setup_model()
 
     # ------------------------------------------------------------------ model
@@ -268,17 +274,13 @@ class BodyTracker:
         S = self.opts.contour.samples_per_edge
         start = np.stack([pts[lb.start] for lb in self.cones], axis=1)
         end = np.stack([pts[lb.end] for lb in self.cones], axis=1)
-        P = len(start)
-        out = np.zeros((P, len(self.cones) + len(self.spheres)))
+        spheres = np.zeros((len(start), len(self.spheres)))
         for view, g in zip(self.views, gradients, strict=True):
-            X = _cone_silhouettes(start, end, *self.cone_r, view.centre, S)
-            out[:, : len(self.cones)] += sample_image(view, g, X).mean(axis=2, dtype=np.float64)
             for j, lb in enumerate(self.spheres):
                 X = _sphere_silhouette(pts[lb.start], lb.r_start, view.centre, 2 * S)
-                out[:, len(self.cones) + j] += sample_image(view, g, X).mean(
-                    axis=1, dtype=np.float64
-                )
-        return out / len(self.views)
+                spheres[:, j] += sample_image(view, g, X).mean(axis=1, dtype=np.float64)
+        cones = gradient_scores(self.views, gradients, start, end, *self.cone_r, S)
+        return np.concatenate([cones, spheres / len(self.views)], axis=1)
 
     def _likelihood(
         self,
@@ -410,7 +412,10 @@ class BodyTracker:
 
     # ------------------------------------------------------------------ per frame
     def cues(self, left: np.ndarray, right: np.ndarray):
-        """Skin blobs (static skin-coloured background removed), masks and gradient images."""
+        """Skin blobs (static skin-coloured background removed), masks and gradient images.
+
+        The frame's grey images are kept (``self._greys``) for the stereo depth.
+        """
         o = self.opts
         blobs, masks = [], []
         for k, img in enumerate((left, right)):
@@ -419,7 +424,8 @@ class BodyTracker:
             mask = self._remove_static_skin(k, mask)
             blobs.append(find_blobs(mask, o.skin))
             masks.append(mask)
-        grads = [gradient_image(left, o.gradient), gradient_image(right, o.gradient)]
+        self._greys = tuple(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) for img in (left, right))
+        grads = [gradient_image(grey, o.gradient) for grey in self._greys]
         return tuple(blobs), tuple(masks), grads
 
     def _remove_static_skin(self, cam: int, mask: np.ndarray) -> np.ndarray:
@@ -456,7 +462,7 @@ class BodyTracker:
         out[bg] = 0
         return out
 
-    def _hand_pairs_off_head(self, masks, left, right, pred, window) -> StereoBlobs | None:
+    def _hand_pairs_off_head(self, masks, greys, pred, window) -> StereoBlobs | None:
         """Hand blob pairs with the model's head and neck cut out of the skin masks.
 
         A hand in front of or beside the face merges with the face's blob, and
@@ -466,8 +472,8 @@ class BodyTracker:
         slightly widened) are erased from both masks and the blobs that remain
         are paired again.  None where no hand is near the head.
         """
-        f = float(self.track_rig.left.K[0, 0])
         L = self.body.lengths
+        f = float(self.track_rig.left.K[0, 0])
         head = pred["head"][0]
         r_head = L["head_radius"] * f / max(float(head[2]), 0.1)
         uv = {
@@ -499,7 +505,7 @@ class BodyTracker:
             cv2.line(out, p0, p1, 0, max(1, int(round(2.6 * r_neck))))
             cut.append(out)
         bl, br = (find_blobs(m, self._skin) for m in cut)
-        return self._stereo(bl, br, left, right, tuple(cut), None, window)
+        return self._stereo(bl, br, greys, tuple(cut), None, window)
 
     def _hand_boxes(self, pred: dict[str, np.ndarray] | None) -> list[tuple | None]:
         """Per camera, the image box where the skin-region cue can be asked (None: all)."""
@@ -517,18 +523,26 @@ class BodyTracker:
             out.append((int(lo[0]), int(lo[1]), int(hi[0]) + 1, int(hi[1]) + 1))
         return out
 
+    def _image_disc(
+        self, view: ViewGeometry, X: np.ndarray, r_m: float
+    ) -> tuple[np.ndarray, float] | None:
+        """Pixel centre and radius of a ball at X (3,), tracking frame, radius r_m; None behind."""
+        uv = project_points(view, X[None, None, :])[0, 0]
+        if not np.isfinite(uv).all():
+            return None
+        return uv, r_m * float(self.track_rig.left.K[0, 0]) / max(float(X[2]), 0.1)
+
     def _face_box(self, cam: int) -> tuple[int, int, int, int] | None:
         """Image box (x0, y0, x1, y1) around the estimated head and neck in one camera."""
         pts = self._prev_points
         if pts is None:
             return None
-        X = pts["head"]
-        uv = project_points(self.views[cam], X[:, None, :])[0, 0]
-        if not np.isfinite(uv).all():
+        disc = self._image_disc(
+            self.views[cam], pts["head"][0], 1.6 * self.body.lengths["head_radius"]
+        )
+        if disc is None:
             return None
-        r = 1.6 * self.body.lengths["head_radius"] * self.track_rig.left.K[0, 0]
-        r /= max(float(X[0, 2]), 0.1)
-        u, v = float(uv[0]), float(uv[1])
+        (u, v), r = disc
         return int(u - r), int(v - r), int(u + r) + 1, int(v + 1.8 * r) + 1
 
     def _keep_person(self, cam: int) -> None:
@@ -537,16 +551,13 @@ class BodyTracker:
         pts = self._prev_points
         if pts is None:
             return
-        view = self.views[cam]
         p = self._persist[cam]
         h, w = p.shape
-        f = float(self.track_rig.left.K[0, 0])
         for name, r_m in (("head", 0.16), ("left_hand", 0.12), ("right_hand", 0.12)):
-            X = pts[name]
-            uv = project_points(view, X[:, None, :])[0, 0]
-            if not np.isfinite(uv).all():
+            disc = self._image_disc(self.views[cam], pts[name][0], r_m)
+            if disc is None:
                 continue
-            r = r_m * f / max(float(X[0, 2]), 0.1)
+            uv, r = disc
             x0, x1 = max(int(uv[0] - r), 0), min(int(uv[0] + r) + 1, w)
             y0, y1 = max(int(uv[1] - r), 0), min(int(uv[1] + r) + 1, h)
             if x1 > x0 and y1 > y0:
@@ -610,14 +621,14 @@ class BodyTracker:
         window = None
         if self.pf is not None and so.depth_window:
             window = self._depth_window(float(self.prev_estimates[-1][2]))
-        obs = self._stereo(bl, br, left, right, masks, expected, window)
+        obs = self._stereo(bl, br, self._greys, masks, expected, window)
         started_now = False
         if self.pf is None:
             assignment = initial_assignment(obs, self.body.height_m)
             if "head" in assignment and so.depth_window:
                 # pair again where the head says the person is, and look again
                 window = self._depth_window(float(obs.points[assignment["head"], 2]))
-                obs = self._stereo(bl, br, left, right, masks, None, window)
+                obs = self._stereo(bl, br, self._greys, masks, None, window)
                 assignment = initial_assignment(obs, self.body.height_m)
             if "head" not in assignment:
                 self.timers.add("cues", t0)
@@ -675,7 +686,7 @@ class BodyTracker:
             sizes["head"] = (0.025 * H, 0.15 * H)
             candidates = None
             if self.opts.identity.split_head:
-                split = self._hand_pairs_off_head(masks, left, right, pred, window)
+                split = self._hand_pairs_off_head(masks, self._greys, pred, window)
                 if split is not None and len(split) and len(obs):
                     # a blob away from the face is in both sets: keep only the new pieces
                     gap = np.linalg.norm(split.points[:, None] - obs.points[None], axis=2)
@@ -778,10 +789,11 @@ class BodyTracker:
         head = [lb for lb in self.spheres if lb.name == "head"]
         if not head:
             return self.opts.skin
-        c = self.model_points(self.pf.estimate()[None])["head"]
-        uv = project_points(self.views[0], c[:, None, :])[0, 0]
-        r_px = 0.8 * head[0].r_start * self.track_rig.left.K[0, 0] / float(c[0, 2])
-        return person_skin(left, mask, uv, r_px, self.opts.skin)
+        c = self.model_points(self.pf.estimate()[None])["head"][0]
+        disc = self._image_disc(self.views[0], c, 0.8 * head[0].r_start)
+        if disc is None:
+            return self.opts.skin
+        return person_skin(left, mask, disc[0], disc[1], self.opts.skin)
 
     def _depth_window(self, z: float) -> tuple[float, float]:
         """Depths (left camera z) where this person's head and hands can be."""
@@ -789,15 +801,11 @@ class BodyTracker:
         reach = self.body.upper_arm + self.body.forearm + self.body.tcp_distance
         return z - reach - so.window_front_m, z + so.window_behind_m
 
-    def _stereo(self, bl, br, left, right, masks, expected, window) -> StereoBlobs:
+    def _stereo(self, bl, br, greys, masks, expected, window) -> StereoBlobs:
         """Blob pairs, triangulated, with the refined depths."""
         so = self.opts.stereo
         obs = match_stereo_blobs(self.track_rig, bl, br, so, expected, window)
         if so.refine_depth and len(obs):
-            greys = (
-                cv2.cvtColor(left, cv2.COLOR_BGR2GRAY),
-                cv2.cvtColor(right, cv2.COLOR_BGR2GRAY),
-            )
             obs = refine_stereo_depth(self.track_rig, obs, bl, br, greys, masks, so)
         return obs
 
@@ -934,7 +942,7 @@ class BodyTracker:
             start = np.stack([pts[lb.start] for lb in self.cones], axis=1)
             end = np.stack([pts[lb.end] for lb in self.cones], axis=1)
             for c, v in enumerate(self.views):
-                uv = project_points(v, _cone_silhouettes(start, end, *self.cone_r, v.centre, S))[0]
+                uv = contour_uv(v, start, end, *self.cone_r, S)[0]
                 contours[c] = [
                     uv[k, e * S : (e + 1) * S] for k in range(len(self.cones)) for e in (0, 1)
                 ]
@@ -974,12 +982,6 @@ class BodyTracker:
             best_loglik=best,
             masks=masks if self.collect_masks else None,
         )
-
-
-def _cone_silhouettes(start, end, r0, r1, centre, samples) -> np.ndarray:
-    from bimimic.tracking.contour import silhouette_points
-
-    return silhouette_points(start, end, r0, r1, centre, samples)
 
 
 def _sphere_silhouette(c: np.ndarray, r: float, centre: np.ndarray, n: int) -> np.ndarray:
