@@ -71,6 +71,9 @@ class IdentityOptions:
     #: a piece left of the cut-out face is a tracked hand's only within this of
     #: the body model's predicted hand
     split_near_m: float = 0.12
+    #: touching hands' blob is cut into two hands where its distance transform
+    #: shows two cores (``tracking.merged``); the pieces follow ``split_near_m``
+    split_touching: bool = True
     process_noise: float = 2.0  # m/s^2 white acceleration (std)
     measurement_noise_m: float = 0.015  # across the view (x, y of the left camera)
     depth_noise_m: float = 0.03  # along it (z)

@@ -45,6 +45,7 @@ from bimimic.tracking.likelihood import (
     nearest_on_segment,
     partitioned_log_likelihood,
 )
+from bimimic.tracking.merged import split_touching
 from bimimic.tracking.options import SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
 from bimimic.tracking.region import region_term, skin_closeness
@@ -507,6 +508,75 @@ class BodyTracker:
         bl, br = (find_blobs(m, self._skin) for m in cut)
         return self._stereo(bl, br, greys, tuple(cut), None, window)
 
+    def _add_pieces(self, obs, split, candidates, acquire, model_pred, exclude_cut=False):
+        """``obs`` with the pairs of cut-up blobs added, and who may take them.
+
+        A piece (of a blob with the face cut out, or of two touching hands
+        cut apart) is only for a hand being tracked and within
+        ``split_near_m`` of where the model expects it: a fragment is no hand
+        to start a track on, and a face remnant within a hand's gate is no hand.
+        With ``exclude_cut`` no hand may take a blob that was cut up.
+        """
+        cut = np.zeros(len(obs), bool)
+        if split is not None and len(split) and len(obs):
+            # a blob that was not cut is in both sets: keep only the new pieces
+            gap = np.linalg.norm(split.points[:, None] - obs.points[None], axis=2)
+            cut = gap.min(axis=0) > 0.03
+            split = split.subset(gap.min(axis=1) > 0.03)
+        if split is None or not len(split):
+            return obs, candidates
+        n_full = len(obs)
+        old = candidates
+        obs = obs.concat(split)
+        full = np.arange(len(obs)) < n_full
+        candidates = {}
+        for n in ENTITIES:
+            prev = full.copy()
+            if old is not None:
+                prev[:n_full] = old[n]
+                prev[n_full:] = False
+            candidates[n] = prev
+        for arm in ARMS:
+            if exclude_cut:
+                candidates[arm][:n_full] &= ~cut
+            if arm in self.ids.tracks:
+                near = np.linalg.norm(obs.points - model_pred[arm], axis=1)
+                candidates[arm] |= ~full & (near <= self.opts.identity.split_near_m)
+        for arm in acquire:
+            if arm != "head":
+                c, rad, own = acquire[arm]
+                acquire[arm] = (c, rad, np.concatenate([own, np.zeros(len(split), bool)]))
+        return obs, candidates
+
+    def _hand_pairs_split(self, masks, greys, pred, window) -> StereoBlobs | None:
+        """Blob pairs with touching hands' blob cut into its two hands (``tracking.merged``).
+
+        Only where both hands are tracked and the model expects them within
+        ``2 touch_m`` of each other; None otherwise or where nothing was cut.
+        """
+        io = self.opts.identity
+        if not all(a in self.ids.tracks for a in ARMS):
+            return None
+        hands = np.stack([pred["left_hand"][0], pred["right_hand"][0]])
+        if not np.isfinite(hands).all() or np.linalg.norm(hands[0] - hands[1]) > 2 * io.touch_m:
+            return None
+        min_area = io.merge_area_ratio * min(self.ids.tracks[a].area for a in ARMS)
+        f = float(self.track_rig.left.K[0, 0])
+        margin = 0.15 * f / max(float(hands[:, 2].min()), 0.1)
+        cut, any_cut = [], False
+        for cam, m in enumerate(masks):
+            uv = project_points(self.views[cam], hands[:, None, :])[:, 0]
+            if not np.isfinite(uv).all():
+                return None
+            lo, hi = uv.min(axis=0) - margin, uv.max(axis=0) + margin
+            out = split_touching(m, (lo[0], lo[1], hi[0] + 1, hi[1] + 1), min_area)
+            any_cut |= out is not None
+            cut.append(m if out is None else out)
+        if not any_cut:
+            return None
+        bl, br = (find_blobs(m, self._skin) for m in cut)
+        return self._stereo(bl, br, greys, tuple(cut), None, window)
+
     def _hand_boxes(self, pred: dict[str, np.ndarray] | None) -> list[tuple | None]:
         """Per camera, the image box where the skin-region cue can be asked (None: all)."""
         if pred is None:
@@ -685,34 +755,15 @@ class BodyTracker:
             sizes = {a: (0.006 * H, 0.06 * H) for a in ARMS}
             sizes["head"] = (0.025 * H, 0.15 * H)
             candidates = None
+            pieces = []
             if self.opts.identity.split_head:
-                split = self._hand_pairs_off_head(masks, self._greys, pred, window)
-                if split is not None and len(split) and len(obs):
-                    # a blob away from the face is in both sets: keep only the new pieces
-                    gap = np.linalg.norm(split.points[:, None] - obs.points[None], axis=2)
-                    split = split.subset(gap.min(axis=1) > 0.03)
-                if split is not None and len(split):
-                    n_full = len(obs)
-                    obs = obs.concat(split)
-                    full = np.arange(len(obs)) < n_full
-                    # the pieces left of a cut-out face are for hands being tracked
-                    # into it, never for a lost hand (a fragment is no hand to start on)
-                    candidates = {n: full for n in ENTITIES if n not in self.ids.tracks}
-                    candidates["head"] = full
-                    # and only near where the model expects the hand (a face remnant
-                    # within a hand's gate is no hand)
-                    for arm in ARMS:
-                        if arm not in candidates:
-                            near = np.linalg.norm(obs.points - model_pred[arm], axis=1)
-                            candidates[arm] = full | (near <= self.opts.identity.split_near_m)
-                    for arm in acquire:
-                        if arm != "head":
-                            c, rad, own = acquire[arm]
-                            acquire[arm] = (
-                                c,
-                                rad,
-                                np.concatenate([own, np.zeros(len(split), bool)]),
-                            )
+                pieces.append((self._hand_pairs_off_head(masks, self._greys, pred, window), False))
+            if self.opts.identity.split_touching:
+                pieces.append((self._hand_pairs_split(masks, self._greys, pred, window), True))
+            for split, exclude in pieces:
+                obs, candidates = self._add_pieces(
+                    obs, split, candidates, acquire, model_pred, exclude
+                )
             observed = self.ids.update(obs, model_pred, acquire, allowed, sizes, candidates)
             gate = self.opts.filter.head_anchor_gate_m
             anchored = self._anchored_head()

@@ -1,0 +1,51 @@
+"""Touching hands' blob cut into its two hands (tracking.merged)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from bimimic.tracking.merged import split_touching
+from bimimic.tracking.skin import find_blobs
+
+
+def _hand(mask: np.ndarray, p0, p1, r: int) -> np.ndarray:
+    one = np.zeros_like(mask)
+    cv2.line(one, p0, p1, 255, 2 * r)
+    cv2.circle(one, p0, r, 255, -1)
+    cv2.circle(one, p1, r, 255, -1)
+    return one
+
+
+def test_two_touching_hands_come_apart_at_their_own_centroids():
+    mask = np.zeros((240, 320), np.uint8)
+    a = _hand(mask, (100, 100), (150, 80), 12)  # the upper hand, across
+    b = _hand(mask, (154, 100), (182, 142), 11)  # the lower one, touching its end
+    both = a | b
+    assert len(find_blobs(both)) == 1
+    cut = split_touching(both, (60, 50, 230, 190), min_area=500)
+    assert cut is not None
+    blobs = find_blobs(cut)
+    assert len(blobs) == 2
+    truth = np.array([np.argwhere(m > 0).mean(axis=0)[::-1] for m in (a, b)])
+    d = np.linalg.norm(blobs.centroids[:, None] - truth[None], axis=2)
+    # each piece sits at one hand's own centroid, not between them
+    assert d.min(axis=1).max() < 3.0
+    assert sorted(d.argmin(axis=1)) == [0, 1]
+    # nothing outside the blob changed, and the cut takes only a thin seam
+    assert not (cut & ~both).any()
+    assert (both > 0).sum() - (cut > 0).sum() < 0.06 * (both > 0).sum()
+
+
+def test_one_hand_or_a_small_blob_is_left_alone():
+    mask = np.zeros((240, 320), np.uint8)
+    one = _hand(mask, (100, 100), (150, 80), 12)
+    assert split_touching(one, (60, 50, 230, 190), min_area=500) is None
+    # two hands lying on each other have one core: no cut is better than a wrong one
+    overlap = one | _hand(mask, (105, 104), (152, 86), 12)
+    assert split_touching(overlap, (60, 50, 230, 190), min_area=500) is None
+    # a touching pair smaller than two hands' area is not cut either
+    pair = one | _hand(mask, (154, 100), (182, 142), 11)
+    assert split_touching(pair, (60, 50, 230, 190), min_area=1e5) is None
+    # outside the box nothing is looked at
+    assert split_touching(pair, (0, 0, 40, 40), min_area=500) is None

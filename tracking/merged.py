@@ -1,0 +1,78 @@
+"""Touching hands: one skin blob split back into two hands by its distance transform.
+
+Two hands that touch (unscrewing a lid, handing over an object) form one
+skin blob whose centroid lies between them, so neither hand has a point.
+Where the two hands meet the blob is narrower than either hand: the cores
+left after thresholding the distance transform at a fraction of its maximum
+are the hands, and every pixel of the blob goes to its nearest core.  The
+split uses the image alone, never the predicted hands, so it cannot simply
+confirm the prediction.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+
+def split_touching(
+    mask: np.ndarray,
+    box: tuple[int, int, int, int],
+    min_area: float,
+    core_fractions: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8),
+    min_core_share: float = 0.15,
+) -> np.ndarray | None:
+    """The mask with each large blob inside ``box`` cut into its two hands, or None.
+
+    ``box`` (x0, y0, x1, y1) is where the touching hands are expected;
+    ``min_area`` the area (px) a blob needs to be two hands.  A blob is cut
+    where the cores of its distance transform above one of ``core_fractions``
+    of the maximum (tried in turn: a gradual erosion) form exactly two
+    components, the smaller with at least ``min_core_share`` of the cores'
+    area; the two parts are separated by a thin seam so that connected
+    components see two blobs.  A single hand, an even capsule, keeps one
+    connected ridge at every fraction and is never cut.  None where no blob
+    was cut.
+    """
+    h, w = mask.shape
+    x0, y0 = max(0, int(box[0])), max(0, int(box[1]))
+    x1, y1 = min(w, int(box[2])), min(h, int(box[3]))
+    if x1 - x0 < 3 or y1 - y0 < 3:
+        return None
+    crop = (mask[y0:y1, x0:x1] > 0).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8)
+    out = None
+    for k in range(1, n):
+        if stats[k, cv2.CC_STAT_AREA] < min_area:
+            continue
+        blob = (labels == k).astype(np.uint8)
+        dist = cv2.distanceTransform(blob, cv2.DIST_L2, 5)
+        cores = None
+        for fraction in core_fractions:
+            c = (dist >= fraction * float(dist.max())).astype(np.uint8)
+            nc, c_labels, c_stats, _ = cv2.connectedComponentsWithStats(c, connectivity=8)
+            if nc > 3:  # background + more than two cores: not two hands
+                break
+            a = c_stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
+            if nc == 3 and a.min() >= min_core_share * a.sum():
+                cores, core_labels = c, c_labels
+                break
+        if cores is None:
+            continue
+        # each blob pixel goes to the core nearest to it
+        _, nearest = cv2.distanceTransformWithLabels(
+            1 - cores, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_CCOMP
+        )
+        core_of_label = np.zeros(int(nearest.max()) + 1, np.int32)
+        on_core = cores > 0
+        core_of_label[nearest[on_core]] = core_labels[on_core]
+        part = np.where(blob > 0, core_of_label[nearest], 0).astype(np.uint8)
+        # a one-pixel gap where the two parts meet
+        edge = cv2.dilate(part, np.ones((3, 3), np.uint8)) != cv2.erode(
+            np.where(blob > 0, part, 255).astype(np.uint8), np.ones((3, 3), np.uint8)
+        )
+        if out is None:
+            out = mask.copy()
+        sub = out[y0:y1, x0:x1]
+        sub[(blob > 0) & edge] = 0
+    return out
