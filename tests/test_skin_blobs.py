@@ -264,3 +264,33 @@ def test_filtered_hand_points_average_out_depth_noise() -> None:
     assert np.std(filt[:, 2]) < 0.7 * np.std(raw[:, 2])
     assert abs(np.mean(filt[:, 2]) - true[2]) < 0.01
     np.testing.assert_allclose(filt[:, :2], np.broadcast_to(true[:2], filt[:, :2].shape), atol=1e-6)
+
+
+def test_a_point_with_poor_depth_moves_the_track_across_the_view_not_in_depth():
+    """A piece left of the cut-out face pairs with a disparity off by pixels: with
+    its depth noise at 1 m the track follows it across the view but keeps its depth."""
+    from bimimic.tracking.blobs import StereoBlobs
+    from bimimic.tracking.options import IdentityOptions
+
+    def obs_at(p):
+        z = np.zeros(1, dtype=np.intp)
+        return StereoBlobs(
+            p[None], z, z.copy(), np.full(1, 900.0), np.zeros(1), np.full(1, 0.035), np.ones(1)
+        )
+
+    out = {}
+    for noise in (None, 1.0):
+        ids = IdentityTracker(dt=1 / 30, opts=IdentityOptions())
+        ids.start(obs_at(np.array([0.2, 0.3, 2.0])), {"left": 0})
+        for _ in range(10):  # at rest
+            ids.predict()
+            ids.update(obs_at(np.array([0.2, 0.3, 2.0])))
+        # then the pieces: 3 cm to the side, and 12 cm too far
+        for _ in range(5):
+            ids.predict()
+            dn = None if noise is None else np.array([noise])
+            c = ids.update(obs_at(np.array([0.23, 0.3, 2.12])), depth_noise=dn)["left"]
+        out[noise] = c
+    assert abs(out[None][2] - 2.12) < 0.03  # the default noise: the depth follows
+    assert abs(out[1.0][2] - 2.0) < 0.01  # poor depth: kept
+    assert abs(out[1.0][0] - 0.23) < 0.005  # across the view it follows all the same

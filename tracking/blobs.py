@@ -201,6 +201,7 @@ class IdentityTracker:
         allowed: dict[str, tuple[np.ndarray, float, float]] | None = None,
         radius_limits: dict[str, tuple[float, float]] | None = None,
         candidates: dict[str, np.ndarray] | None = None,
+        depth_noise: np.ndarray | None = None,
     ) -> dict[str, np.ndarray | None]:
         """Assign this frame's points to the entities; returns c_i (None when missing).
 
@@ -215,6 +216,8 @@ class IdentityTracker:
         for a hand.  ``radius_limits``: the metric blob radius an entity's
         point may have (a hand is not the size of a head or a poster).
         ``candidates`` maps an entity to a (K,) mask of the points it may take.
+        ``depth_noise`` (K,): each point's depth (z) measurement noise in m
+        (default ``opts.depth_noise_m``), for points whose depth is poor.
         """
         o = self.opts
         model = model or {}
@@ -295,7 +298,11 @@ class IdentityTracker:
                     continue
                 if name in self.tracks:
                     t = self.tracks[name]
-                    t.kf.update(z[:, None])
+                    R = None
+                    if depth_noise is not None:
+                        R = t.kf.R.copy()
+                        R[2, 2] = float(depth_noise[k]) ** 2
+                    t.kf.update(z[:, None], R=R)
                     t.missed = 0
                     if not shared:
                         t.area = 0.8 * t.area + 0.2 * float(obs.areas[k])

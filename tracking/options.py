@@ -74,6 +74,11 @@ class IdentityOptions:
     #: touching hands' blob is cut into two hands where its distance transform
     #: shows two cores (``tracking.merged``); the pieces follow ``split_near_m``
     split_touching: bool = True
+    #: depth noise (Kalman measurement) of a piece left of the cut-out face:
+    #: the head and neck cut out cover different parts of a hand ~30 cm in
+    #: front of them in the two views, so the pieces' disparity is off by
+    #: pixels; 1 m = their depth is hardly used, the track's own carries on
+    face_piece_depth_noise_m: float = 1.0
     process_noise: float = 2.0  # m/s^2 white acceleration (std)
     measurement_noise_m: float = 0.015  # across the view (x, y of the left camera)
     depth_noise_m: float = 0.03  # along it (z)

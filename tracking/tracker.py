@@ -756,15 +756,24 @@ class BodyTracker:
             sizes["head"] = (0.025 * H, 0.15 * H)
             candidates = None
             pieces = []
-            if self.opts.identity.split_head:
+            piece_noise = []
+            io = self.opts.identity
+            if io.split_head:
                 pieces.append((self._hand_pairs_off_head(masks, self._greys, pred, window), False))
-            if self.opts.identity.split_touching:
+                piece_noise.append(io.face_piece_depth_noise_m)
+            if io.split_touching:
                 pieces.append((self._hand_pairs_split(masks, self._greys, pred, window), True))
-            for split, exclude in pieces:
+                piece_noise.append(io.depth_noise_m)
+            depth_noise = np.full(len(obs), self.opts.identity.depth_noise_m)
+            for (split, exclude), noise in zip(pieces, piece_noise, strict=True):
+                n_before = len(obs)
                 obs, candidates = self._add_pieces(
                     obs, split, candidates, acquire, model_pred, exclude
                 )
-            observed = self.ids.update(obs, model_pred, acquire, allowed, sizes, candidates)
+                depth_noise = np.concatenate([depth_noise, np.full(len(obs) - n_before, noise)])
+            observed = self.ids.update(
+                obs, model_pred, acquire, allowed, sizes, candidates, depth_noise
+            )
             gate = self.opts.filter.head_anchor_gate_m
             anchored = self._anchored_head()
             if gate > 0 and anchored is not None and observed["head"] is not None:
