@@ -172,6 +172,9 @@ class FilterOptions:
     diffusion_yaw: float = 0.03
     #: extrapolate an arm with its velocity also in frames without its hand point
     coast_velocity: bool = False
+    #: the tracked states are smoothed offline, zero-phase, with a Gaussian of
+    #: this standard deviation (s) within each run of tracked frames (0 = off)
+    smooth_s: float = 0.1
     diffusion_joint: float = 0.06
     adaptive_gain: float = 1.0  # diffusion grows with recent motion by this gain
     min_diffusion_scale: float = 0.5

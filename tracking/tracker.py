@@ -51,6 +51,7 @@ from bimimic.tracking.particle_filter import ParticleFilter
 from bimimic.tracking.region import region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
 from bimimic.tracking.skin import Blobs, find_blobs, person_skin, skin_mask
+from bimimic.tracking.smoothing import smooth_runs
 
 #: Estimated joints per arm (theta3..theta6), as named in the Demonstration.
 ARM_STATE_JOINTS: tuple[str, ...] = (
@@ -926,6 +927,15 @@ class BodyTracker:
         return R[0].T @ (x_track - o[0])
 
     # ------------------------------------------------------------------ output
+    def outputs_of_states(self, S: np.ndarray):
+        """Per-frame outputs of states S (N,12): joints and body-frame TCP per arm, and
+        the OUTPUT_POINTS in the tracking frame, each (N, .)."""
+        pts = self.model_points(S)
+        body = self._fk(self.state_to_q(S))
+        joints = {a: S[:, ARM_SLICE[a]].copy() for a in ARMS}
+        hands = {a: body[f"{a}_hand"].copy() for a in ARMS}
+        return joints, hands, {n: pts[n] for n in OUTPUT_POINTS}
+
     def _result(
         self, index, t, estimate, observed, grads, ess, best, blobs, obs, masks, hands_particles
     ):
@@ -1106,6 +1116,7 @@ def track_recording(
     conf = {
         k: np.full(T, np.nan) for k in ("ess", "best_loglik", "left_gradient", "right_gradient")
     }
+    states = np.full((T, len(STATE_NAMES)), np.nan)
     debug: list[FrameDebug] = []
     done = 0
     ended = ""
@@ -1133,6 +1144,7 @@ def track_recording(
             debug.append(res.debug)
         if res.state is None:
             continue
+        states[i] = res.state
         conf["ess"][i] = res.ess
         conf["best_loglik"][i] = res.best_loglik
         for a in ARMS:
@@ -1145,6 +1157,21 @@ def track_recording(
             arm = n.split("_")[0]
             if arm not in ARMS or res.valid[arm]:
                 world[n][i] = tracker.to_world(res.points_track[n])
+    smooth = tracker.opts.filter.smooth_s * fps
+    if smooth > 0:
+        # zero-phase, offline: the filter's frame-to-frame jitter, without lag
+        S = smooth_runs(states, smooth)
+        ok = np.isfinite(S).all(axis=1)
+        if ok.any():
+            out_j, out_h, out_p = tracker.outputs_of_states(S[ok])
+            for a in ARMS:
+                v = valid[a][ok]
+                joints[a][np.flatnonzero(ok)[v]] = out_j[a][v]
+                hands[a][np.flatnonzero(ok)[v]] = out_h[a][v]
+            for n in OUTPUT_POINTS:
+                arm = n.split("_")[0]
+                keep = valid[arm][ok] if arm in ARMS else np.ones(int(ok.sum()), bool)
+                world[n][np.flatnonzero(ok)[keep]] = tracker.to_world(out_p[n][keep])
     arms = {
         a: ArmStreams(
             time=times,
