@@ -49,3 +49,28 @@ def test_one_hand_or_a_small_blob_is_left_alone():
     assert split_touching(pair, (60, 50, 230, 190), min_area=1e5) is None
     # outside the box nothing is looked at
     assert split_touching(pair, (0, 0, 40, 40), min_area=500) is None
+
+
+def test_a_poster_touching_the_face_is_cut_off_the_head():
+    """At initialisation (2-3 parts, low fractions first) a wide skin-coloured poster
+    touching the head leaves a head piece centred on the head, not between the two."""
+    from bimimic.tracking.tracker import _SPLIT_MIN_AREA, _START_FRACTIONS
+
+    mask = np.zeros((240, 320), np.uint8)
+    head = np.zeros_like(mask)
+    cv2.circle(head, (120, 90), 38, 255, -1)
+    cv2.line(head, (120, 120), (120, 170), 255, 36)  # the neck, under the face
+    poster = np.zeros_like(mask)
+    cv2.rectangle(poster, (150, 40), (280, 118), 255, -1)  # wider than the head, touching it
+    both = head | poster
+    assert len(find_blobs(both)) == 1
+    # the default (two hands) does not cut it: the head's core is too small a share
+    assert split_touching(both, (0, 0, 320, 240), _SPLIT_MIN_AREA) is None
+    cut = split_touching(both, (0, 0, 320, 240), _SPLIT_MIN_AREA, _START_FRACTIONS, 0.05, 3)
+    assert cut is not None
+    blobs = find_blobs(cut)
+    truth = np.argwhere(head > 0).mean(axis=0)[::-1]
+    d = np.linalg.norm(blobs.centroids - truth, axis=1)
+    merged = np.argwhere(both > 0).mean(axis=0)[::-1]
+    assert np.linalg.norm(merged - truth) > 30  # the merged blob's centroid is no head
+    assert d.min() < 8.0

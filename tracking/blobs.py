@@ -327,8 +327,9 @@ def initial_assignment(
     """Head and hands from a frame's points with no history (automatic initialisation).
 
     Blobs are told apart by their metric size (the radius of a disc of the
-    blob's area at its depth): a face with neck, under hair, is ~0.03 H, a
-    hand ~0.02-0.035 H, specks and posters are outside.  Each large-enough
+    blob's area at its depth): a face with neck, under hair, is ~0.06 H
+    (0.057-0.075 H at the first frame of the tuning renders), a hand
+    ~0.02-0.035 H, specks and posters are outside.  Each large-enough
     point is tried as the head; hands are compact hand-sized points within
     reach of its shoulders on their own side (the person faces the cameras,
     so their left is at larger x) and not behind the body, the largest one

@@ -21,6 +21,7 @@ def split_touching(
     min_area: float,
     core_fractions: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8),
     min_core_share: float = 0.15,
+    max_parts: int = 2,
 ) -> np.ndarray | None:
     """The mask with each large blob inside ``box`` cut into its two hands, or None.
 
@@ -28,8 +29,8 @@ def split_touching(
     ``min_area`` the area (px) a blob needs to be two hands.  A blob is cut
     where the cores of its distance transform above one of ``core_fractions``
     of the maximum (tried in turn: a gradual erosion) form exactly two
-    components, the smaller with at least ``min_core_share`` of the cores'
-    area; the two parts are separated by a thin seam so that connected
+    components (up to ``max_parts``), each with at least ``min_core_share``
+    of the cores' area; the two parts are separated by a thin seam so that connected
     components see two blobs.  A single hand, an even capsule, keeps one
     connected ridge at every fraction and is never cut.  None where no blob
     was cut.
@@ -51,10 +52,10 @@ def split_touching(
         for fraction in core_fractions:
             c = (dist >= fraction * float(dist.max())).astype(np.uint8)
             nc, c_labels, c_stats, _ = cv2.connectedComponentsWithStats(c, connectivity=8)
-            if nc > 3:  # background + more than two cores: not two hands
+            if nc - 1 > max_parts:  # more cores than parts: not touching hands
                 break
             a = c_stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
-            if nc == 3 and a.min() >= min_core_share * a.sum():
+            if nc >= 3 and a.min() >= min_core_share * a.sum():
                 cores, core_labels = c, c_labels
                 break
         if cores is None:

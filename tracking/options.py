@@ -74,6 +74,12 @@ class IdentityOptions:
     #: touching hands' blob is cut into two hands where its distance transform
     #: shows two cores (``tracking.merged``); the pieces follow ``split_near_m``
     split_touching: bool = True
+    #: at initialisation, where the head found is not head-sized, large blobs with
+    #: 2-3 distance-transform cores are cut and the head looked for again (a
+    #: skin-coloured poster touching the face)
+    split_at_start: bool = True
+    #: the metric radius (a disc of the blob's area) of a face with neck, / H
+    head_radius_h: tuple[float, float] = (0.045, 0.08)
     #: depth noise (Kalman measurement) of a piece left of the cut-out face:
     #: the head and neck cut out cover different parts of a hand ~30 cm in
     #: front of them in the two views, so the pieces' disparity is off by

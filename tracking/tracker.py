@@ -53,6 +53,11 @@ from bimimic.tracking.resampling import normalise_log_weights, systematic_resamp
 from bimimic.tracking.skin import Blobs, find_blobs, person_skin, skin_mask
 from bimimic.tracking.smoothing import smooth_runs
 
+#: px: the smallest blob cut apart at initialisation (a head at 4 m is ~2000 px)
+_SPLIT_MIN_AREA = 1500.0
+#: the distance-transform fractions tried at initialisation (a poster is wider than a head)
+_START_FRACTIONS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+
 #: Estimated joints per arm (theta3..theta6), as named in the Demonstration.
 ARM_STATE_JOINTS: tuple[str, ...] = (
     "shoulder_flexion",
@@ -509,6 +514,32 @@ class BodyTracker:
         bl, br = (find_blobs(m, self._skin) for m in cut)
         return self._stereo(bl, br, greys, tuple(cut), None, window)
 
+    def _first_look(self, bl, br, masks, obs) -> tuple[StereoBlobs, dict[str, int]]:
+        """Head and hands with no history; paired again where the head says the person is."""
+        assignment = initial_assignment(obs, self.body.height_m)
+        if "head" in assignment and self.opts.stereo.depth_window:
+            window = self._depth_window(float(obs.points[assignment["head"], 2]))
+            obs = self._stereo(bl, br, self._greys, masks, None, window)
+            assignment = initial_assignment(obs, self.body.height_m)
+        return obs, assignment
+
+    def _head_sized(self, obs: StereoBlobs, k: int) -> bool:
+        """Whether pair k has the size of a face with neck (0.057-0.075 H on the tuning renders)."""
+        lo, hi = self.opts.identity.head_radius_h
+        return lo <= obs.radius_m[k] / self.body.height_m <= hi
+
+    def _cut_at_start(self, masks) -> tuple[np.ndarray, np.ndarray] | None:
+        """Both masks with every large blob of 2-3 distance-transform cores cut (None: no cut)."""
+        cut = [
+            split_touching(
+                m, (0, 0, m.shape[1], m.shape[0]), _SPLIT_MIN_AREA, _START_FRACTIONS, 0.05, 3
+            )
+            for m in masks
+        ]
+        if all(c is None for c in cut):
+            return None
+        return tuple(m if c is None else c for m, c in zip(masks, cut, strict=True))
+
     def _add_pieces(self, obs, split, candidates, acquire, model_pred, exclude_cut=False):
         """``obs`` with the pairs of cut-up blobs added, and who may take them.
 
@@ -695,12 +726,19 @@ class BodyTracker:
         obs = self._stereo(bl, br, self._greys, masks, expected, window)
         started_now = False
         if self.pf is None:
-            assignment = initial_assignment(obs, self.body.height_m)
-            if "head" in assignment and so.depth_window:
-                # pair again where the head says the person is, and look again
-                window = self._depth_window(float(obs.points[assignment["head"], 2]))
-                obs = self._stereo(bl, br, self._greys, masks, None, window)
-                assignment = initial_assignment(obs, self.body.height_m)
+            obs, assignment = self._first_look(bl, br, masks, obs)
+            if "head" in assignment and not self._head_sized(obs, assignment["head"]):
+                if self.opts.identity.split_at_start:
+                    # a skin-coloured poster touching the face makes one blob with it
+                    # (too large to be a head, so another blob was taken): cut the
+                    # blobs where their distance transform has 2-3 cores, look again
+                    cut = self._cut_at_start(masks)
+                    if cut is not None:
+                        cbl, cbr = (find_blobs(m, self.opts.skin) for m in cut)
+                        cobs = self._stereo(cbl, cbr, self._greys, cut, None, None)
+                        cobs, cassign = self._first_look(cbl, cbr, cut, cobs)
+                        if "head" in cassign and self._head_sized(cobs, cassign["head"]):
+                            bl, br, masks, obs, assignment = cbl, cbr, cut, cobs, cassign
             if "head" not in assignment:
                 self.timers.add("cues", t0)
                 return self._empty_result(index, t, (bl, br), obs, masks)
