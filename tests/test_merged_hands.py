@@ -66,7 +66,7 @@ def test_a_poster_touching_the_face_is_cut_off_the_head():
     assert len(find_blobs(both)) == 1
     # the default (two hands) does not cut it: the head's core is too small a share
     assert split_touching(both, (0, 0, 320, 240), _SPLIT_MIN_AREA) is None
-    cut = split_touching(both, (0, 0, 320, 240), _SPLIT_MIN_AREA, _START_FRACTIONS, 0.05, 3)
+    cut = split_touching(both, (0, 0, 320, 240), _SPLIT_MIN_AREA, _START_FRACTIONS, 0.03, 3, 20)
     assert cut is not None
     blobs = find_blobs(cut)
     truth = np.argwhere(head > 0).mean(axis=0)[::-1]

@@ -343,7 +343,7 @@ def initial_assignment(
         return {}
     best: tuple[float, dict[str, int]] | None = None
     for head in heads:
-        found = _hands_for_head(obs, int(head), H, max_elongation)
+        found = hands_for_head(obs, int(head), H, max_elongation)
         # the head that explains the most hands; among equals the highest (y is down)
         score = len(found) - 0.1 * obs.points[head, 1]
         if best is None or score > best[0]:
@@ -351,7 +351,7 @@ def initial_assignment(
     return best[1]
 
 
-def _hands_for_head(obs: StereoBlobs, head: int, H: float, max_elongation: float) -> dict[str, int]:
+def hands_for_head(obs: StereoBlobs, head: int, H: float, max_elongation: float) -> dict[str, int]:
     """The head plus the hands that fit it (within reach on their own side, not behind)."""
     hp = obs.points[head]
     result = {"head": head}

@@ -22,6 +22,7 @@ def split_touching(
     core_fractions: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8),
     min_core_share: float = 0.15,
     max_parts: int = 2,
+    min_core_px: int = 0,
 ) -> np.ndarray | None:
     """The mask with each large blob inside ``box`` cut into its two hands, or None.
 
@@ -30,8 +31,9 @@ def split_touching(
     where the cores of its distance transform above one of ``core_fractions``
     of the maximum (tried in turn: a gradual erosion) form exactly two
     components (up to ``max_parts``), each with at least ``min_core_share``
-    of the cores' area; the two parts are separated by a thin seam so that connected
-    components see two blobs.  A single hand, an even capsule, keeps one
+    of the cores' area; cores under ``min_core_px`` pixels (specks left by a
+    thin part of the blob) are not counted.  The parts are separated by a
+    thin seam so that connected components see separate blobs.  A single hand, an even capsule, keeps one
     connected ridge at every fraction and is never cut.  None where no blob
     was cut.
     """
@@ -52,11 +54,15 @@ def split_touching(
         for fraction in core_fractions:
             c = (dist >= fraction * float(dist.max())).astype(np.uint8)
             nc, c_labels, c_stats, _ = cv2.connectedComponentsWithStats(c, connectivity=8)
-            if nc - 1 > max_parts:  # more cores than parts: not touching hands
+            big = np.flatnonzero(c_stats[1:, cv2.CC_STAT_AREA] >= max(min_core_px, 1)) + 1
+            if len(big) > max_parts:  # more cores than parts: not touching hands
                 break
-            a = c_stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
-            if nc >= 3 and a.min() >= min_core_share * a.sum():
-                cores, core_labels = c, c_labels
+            a = c_stats[big, cv2.CC_STAT_AREA].astype(np.float64)
+            if len(big) >= 2 and a.min() >= min_core_share * a.sum():
+                keep = np.zeros(nc, bool)
+                keep[big] = True
+                c_labels = np.where(keep[c_labels], c_labels, 0)
+                cores, core_labels = (c_labels > 0).astype(np.uint8), c_labels
                 break
         if cores is None:
             continue

@@ -27,6 +27,7 @@ from bimimic.tracking.blobs import (
     ENTITIES,
     IdentityTracker,
     StereoBlobs,
+    hands_for_head,
     initial_assignment,
     match_stereo_blobs,
     refine_stereo_depth,
@@ -532,7 +533,7 @@ class BodyTracker:
         """Both masks with every large blob of 2-3 distance-transform cores cut (None: no cut)."""
         cut = [
             split_touching(
-                m, (0, 0, m.shape[1], m.shape[0]), _SPLIT_MIN_AREA, _START_FRACTIONS, 0.05, 3
+                m, (0, 0, m.shape[1], m.shape[0]), _SPLIT_MIN_AREA, _START_FRACTIONS, 0.03, 3, 100
             )
             for m in masks
         ]
@@ -727,6 +728,7 @@ class BodyTracker:
         started_now = False
         if self.pf is None:
             obs, assignment = self._first_look(bl, br, masks, obs)
+            head_from_cut = False
             if "head" in assignment and not self._head_sized(obs, assignment["head"]):
                 if self.opts.identity.split_at_start:
                     # a skin-coloured poster touching the face makes one blob with it
@@ -738,12 +740,27 @@ class BodyTracker:
                         cobs = self._stereo(cbl, cbr, self._greys, cut, None, None)
                         cobs, cassign = self._first_look(cbl, cbr, cut, cobs)
                         if "head" in cassign and self._head_sized(cobs, cassign["head"]):
-                            bl, br, masks, obs, assignment = cbl, cbr, cut, cobs, cassign
+                            # the head from the cut masks; the hands from the whole ones
+                            # (a piece of the poster is no hand)
+                            head_pair = cobs.subset(np.arange(len(cobs)) == cassign["head"])
+                            self._release_blobs((cbl, cbr), head_pair, {"head": 0})
+                            window = self._depth_window(float(head_pair.points[0, 2]))
+                            obs = self._stereo(bl, br, self._greys, masks, None, window)
+                            n_whole = len(obs)
+                            obs = obs.concat(head_pair)
+                            assignment = hands_for_head(
+                                obs,
+                                n_whole,
+                                self.body.height_m,
+                                self.opts.identity.max_hand_elongation,
+                            )
+                            head_from_cut = True
             if "head" not in assignment:
                 self.timers.add("cues", t0)
                 return self._empty_result(index, t, (bl, br), obs, masks)
             self._start(obs, assignment)
-            self._release_blobs((bl, br), obs, assignment)
+            whole = {n: k for n, k in assignment.items() if not (head_from_cut and n == "head")}
+            self._release_blobs((bl, br), obs, whole)
             if self.opts.skin.person:
                 self._skin = self._learn_person_skin(left, masks[0])
             observed = {
