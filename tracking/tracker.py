@@ -515,6 +515,40 @@ class BodyTracker:
         bl, br = (find_blobs(m, self._skin) for m in cut)
         return self._stereo(bl, br, greys, tuple(cut), None, window)
 
+    def _initial_look(self, bl, br, masks, obs) -> tuple[StereoBlobs, dict[str, int], bool]:
+        """Head and hands at (re-)initialisation, and whether the head came from cut masks.
+
+        A skin-coloured poster touching the face makes one blob with it, too
+        large to be a head, so another blob is taken: where the head found is
+        not head-sized, the blobs are cut where their distance transform has
+        2-3 cores and the head is looked for again.  The hands then come from
+        the whole masks (a piece of the poster is no hand), paired again where
+        the new head says the person is.  Indices of the returned pairs refer
+        to ``bl``/``br``, except the head's when it came from the cut masks
+        (its blob boxes are released here).
+        """
+        obs, assignment = self._first_look(bl, br, masks, obs)
+        if "head" not in assignment or self._head_sized(obs, assignment["head"]):
+            return obs, assignment, False
+        cut = self._cut_at_start(masks) if self.opts.identity.split_at_start else None
+        if cut is None:
+            return obs, assignment, False
+        cbl, cbr = (find_blobs(m, self.opts.skin) for m in cut)
+        cobs, cassign = self._first_look(
+            cbl, cbr, cut, self._stereo(cbl, cbr, self._greys, cut, None, None)
+        )
+        if "head" not in cassign or not self._head_sized(cobs, cassign["head"]):
+            return obs, assignment, False
+        head_pair = cobs.subset(np.arange(len(cobs)) == cassign["head"])
+        self._release_blobs((cbl, cbr), head_pair, {"head": 0})
+        window = self._depth_window(float(head_pair.points[0, 2]))
+        whole = self._stereo(bl, br, self._greys, masks, None, window)
+        obs = whole.concat(head_pair)
+        hands = hands_for_head(
+            obs, len(whole), self.body.height_m, self.opts.identity.max_hand_elongation
+        )
+        return obs, hands, True
+
     def _first_look(self, bl, br, masks, obs) -> tuple[StereoBlobs, dict[str, int]]:
         """Head and hands with no history; paired again where the head says the person is."""
         assignment = initial_assignment(obs, self.body.height_m)
@@ -727,34 +761,7 @@ class BodyTracker:
         obs = self._stereo(bl, br, self._greys, masks, expected, window)
         started_now = False
         if self.pf is None:
-            obs, assignment = self._first_look(bl, br, masks, obs)
-            head_from_cut = False
-            if "head" in assignment and not self._head_sized(obs, assignment["head"]):
-                if self.opts.identity.split_at_start:
-                    # a skin-coloured poster touching the face makes one blob with it
-                    # (too large to be a head, so another blob was taken): cut the
-                    # blobs where their distance transform has 2-3 cores, look again
-                    cut = self._cut_at_start(masks)
-                    if cut is not None:
-                        cbl, cbr = (find_blobs(m, self.opts.skin) for m in cut)
-                        cobs = self._stereo(cbl, cbr, self._greys, cut, None, None)
-                        cobs, cassign = self._first_look(cbl, cbr, cut, cobs)
-                        if "head" in cassign and self._head_sized(cobs, cassign["head"]):
-                            # the head from the cut masks; the hands from the whole ones
-                            # (a piece of the poster is no hand)
-                            head_pair = cobs.subset(np.arange(len(cobs)) == cassign["head"])
-                            self._release_blobs((cbl, cbr), head_pair, {"head": 0})
-                            window = self._depth_window(float(head_pair.points[0, 2]))
-                            obs = self._stereo(bl, br, self._greys, masks, None, window)
-                            n_whole = len(obs)
-                            obs = obs.concat(head_pair)
-                            assignment = hands_for_head(
-                                obs,
-                                n_whole,
-                                self.body.height_m,
-                                self.opts.identity.max_hand_elongation,
-                            )
-                            head_from_cut = True
+            obs, assignment, head_from_cut = self._initial_look(bl, br, masks, obs)
             if "head" not in assignment:
                 self.timers.add("cues", t0)
                 return self._empty_result(index, t, (bl, br), obs, masks)
