@@ -294,3 +294,34 @@ def test_a_point_with_poor_depth_moves_the_track_across_the_view_not_in_depth():
     assert abs(out[None][2] - 2.12) < 0.03  # the default noise: the depth follows
     assert abs(out[1.0][2] - 2.0) < 0.01  # poor depth: kept
     assert abs(out[1.0][0] - 0.23) < 0.005  # across the view it follows all the same
+
+
+def test_a_hand_left_unmatched_rather_than_given_the_other_hands_point():
+    """One hand unseen this frame: a complete matching would give it the other hand's
+    point (within its gate) and push the other onto clutter; with the unmatched
+    option the seen hand keeps its own point and the unseen one coasts."""
+    from bimimic.tracking.blobs import StereoBlobs
+    from bimimic.tracking.options import IdentityOptions
+
+    def obs_at(*pts):
+        P = np.array(pts, float)
+        k = np.arange(len(P), dtype=np.intp)
+        n = len(P)
+        return StereoBlobs(
+            P, k, k.copy(), np.full(n, 900.0), np.zeros(n), np.full(n, 0.035), np.ones(n)
+        )
+
+    left, right = np.array([0.0, 0.0, 2.0]), np.array([0.18, 0.0, 2.0])
+    out = {}
+    for option in (False, True):
+        ids = IdentityTracker(dt=1 / 30, opts=IdentityOptions(unmatched_option=option))
+        ids.start(obs_at(left, right), {"left": 0, "right": 1})
+        ids.predict()
+        # the left hand's own point, and clutter 22 cm beyond it (inside its gate only)
+        out[option] = ids.update(obs_at(left + [0.01, 0, 0], left - [0.22, 0, 0]))
+    swapped, kept = out[False], out[True]
+    # (c_i are Kalman-filtered: they move toward the point they were given)
+    assert swapped["right"][0] < 0.09  # the right hand took the left one's point
+    assert swapped["left"][0] < -0.05  # and the left one the clutter
+    assert np.linalg.norm(kept["left"] - left) < 0.02
+    assert kept["right"] is None

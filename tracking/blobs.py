@@ -264,9 +264,16 @@ class IdentityTracker:
                 if len(free) == 0:
                     break
                 sub = cost[np.ix_(rows_s, free)]
+                if o.unmatched_option:
+                    # each entity may also stay unmatched at the cost of its gate: a
+                    # complete matching would otherwise hand a tracked hand the other
+                    # hand's point so that the other can take a far one (a swap)
+                    miss = np.full((len(rows_s), len(rows_s)), _INFEASIBLE)
+                    np.fill_diagonal(miss, G[rows_s, 0])
+                    sub = np.hstack([sub, miss])
                 rr, cc = linear_sum_assignment(sub)
                 for r, c in zip(rr, cc, strict=True):
-                    if sub[r, c] < _INFEASIBLE:
+                    if c < len(free) and sub[r, c] < _INFEASIBLE:
                         assigned[names[rows_s[r]]] = int(free[c])
         # touching hands form one blob: it serves both if it is large enough for two
         for a, b in (("left", "right"), ("right", "left")):

@@ -65,6 +65,9 @@ class IdentityOptions:
     """Constant-velocity Kalman filters that keep head / hand identities."""
 
     gate_m: float = 0.25  # a point further than this from the prediction is not that entity
+    #: the assignment may leave an entity unmatched (at the cost of its gate)
+    #: rather than give it the other hand's point so that all are matched
+    unmatched_option: bool = True
     #: pair the hand blobs again with the model's head and neck cut out of the
     #: masks where a hand is near the head (a hand merged with the face)
     split_head: bool = True
