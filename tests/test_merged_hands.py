@@ -74,3 +74,29 @@ def test_a_poster_touching_the_face_is_cut_off_the_head():
     merged = np.argwhere(both > 0).mean(axis=0)[::-1]
     assert np.linalg.norm(merged - truth) > 30  # the merged blob's centroid is no head
     assert d.min() < 8.0
+
+
+def test_the_head_is_found_next_to_a_poster_touching_the_face(tmp_path):
+    """A rendered recording whose first frame has a skin-coloured poster touching the
+    face (synthetic seed 13, unscrewing no. 5): the merged blob is too large for a
+    head, so another blob was taken (45 cm off); cut apart, the head is found."""
+    from bimimic.capture.recording import open_recording
+    from bimimic.datasets.synth import SynthOptions, make_demo, write_recording
+    from bimimic.motion_csv import read_joint_position_csv
+    from bimimic.tracking.options import TrackerOptions
+    from bimimic.tracking.tracker import BodyTracker
+
+    folder = write_recording(
+        make_demo("unscrewing", 13, 5, SynthOptions()), tmp_path / "unscrewing_05"
+    )
+    rec = open_recording(folder)
+    truth = read_joint_position_csv(folder / "ground_truth.csv").points["head"][0]
+    err = {}
+    for cut in (True, False):
+        opts = TrackerOptions.from_dict({"identity": {"split_at_start": cut}})
+        tracker = BodyTracker(rec.rig, rec.meta["body_height_m"], opts, 0, rec.fps)
+        _, t, left, right = next(iter(rec.frames(0, 1)))
+        res = tracker.step(0, t, left, right)
+        err[cut] = np.linalg.norm(tracker.to_world(res.points_track["head"]) - truth)
+    assert err[False] > 0.2  # the scene does what it should: without the cut, a wrong head
+    assert err[True] < 0.06
