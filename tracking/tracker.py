@@ -818,17 +818,17 @@ class BodyTracker:
             sizes = {a: (0.006 * H, 0.06 * H) for a in ARMS}
             sizes["head"] = (0.025 * H, 0.15 * H)
             candidates = None
+            # (pieces, whether the blobs they were cut from are no hand's, their depth noise)
             pieces = []
-            piece_noise = []
             io = self.opts.identity
             if io.split_head:
-                pieces.append((self._hand_pairs_off_head(masks, self._greys, pred, window), False))
-                piece_noise.append(io.face_piece_depth_noise_m)
+                split = self._hand_pairs_off_head(masks, self._greys, pred, window)
+                pieces.append((split, False, io.face_piece_depth_noise_m))
             if io.split_touching:
-                pieces.append((self._hand_pairs_split(masks, self._greys, pred, window), True))
-                piece_noise.append(io.depth_noise_m)
-            depth_noise = np.full(len(obs), self.opts.identity.depth_noise_m)
-            for (split, exclude), noise in zip(pieces, piece_noise, strict=True):
+                split = self._hand_pairs_split(masks, self._greys, pred, window)
+                pieces.append((split, True, io.depth_noise_m))
+            depth_noise = np.full(len(obs), io.depth_noise_m)
+            for split, exclude, noise in pieces:
                 n_before = len(obs)
                 obs, candidates = self._add_pieces(
                     obs, split, candidates, acquire, model_pred, exclude
