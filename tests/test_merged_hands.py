@@ -100,3 +100,20 @@ def test_the_head_is_found_next_to_a_poster_touching_the_face(tmp_path):
         err[cut] = np.linalg.norm(tracker.to_world(res.points_track["head"]) - truth)
     assert err[False] > 0.2  # the scene does what it should: without the cut, a wrong head
     assert err[True] < 0.06
+
+
+def test_bad_new_options_are_clear_errors():
+    import pytest
+
+    from bimimic.tracking.options import TrackerOptions
+
+    for bad, msg in (
+        ({"identity": {"head_radius_h": 0.05}}, "head_radius_h must be two numbers"),
+        ({"identity": {"head_radius_h": [0.08, 0.04]}}, "head_radius_h must be two numbers"),
+        ({"identity": {"face_piece_depth_noise_m": 0.0}}, "face_piece_depth_noise_m"),
+        ({"filter": {"smooth_s": -0.1}}, "smooth_s must be >= 0"),
+    ):
+        with pytest.raises(ValueError, match=msg):
+            TrackerOptions.from_dict(bad)
+    ok = TrackerOptions.from_dict({"identity": {"head_radius_h": [0.04, 0.09]}})
+    assert tuple(ok.identity.head_radius_h) == (0.04, 0.09)

@@ -113,6 +113,12 @@ class IdentityOptions:
     def __post_init__(self) -> None:
         if self.shared_blob not in ("centroid", "drop"):
             raise ValueError(f"shared_blob must be 'centroid' or 'drop', got {self.shared_blob!r}")
+        r = self.head_radius_h
+        r = tuple(r) if isinstance(r, (list, tuple)) else (r,)
+        if len(r) != 2 or not 0 < r[0] < r[1]:
+            raise ValueError(f"head_radius_h must be two numbers 0 < low < high, got {r!r}")
+        if self.face_piece_depth_noise_m <= 0:
+            raise ValueError("face_piece_depth_noise_m must be positive")
 
 
 @dataclass
@@ -214,6 +220,10 @@ class FilterOptions:
     #: extrapolate the torso with its last velocity like the arms (False: the torso
     #: only diffuses, without the motion-adaptive growth)
     torso_velocity: bool = False
+
+    def __post_init__(self) -> None:
+        if self.smooth_s < 0:
+            raise ValueError(f"smooth_s must be >= 0 (0 = off), got {self.smooth_s!r}")
 
 
 @dataclass
