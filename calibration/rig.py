@@ -218,18 +218,27 @@ def to_camera(camera: Camera, X_world: np.ndarray) -> np.ndarray:
     return X @ camera.R.T + camera.t
 
 
-def distort_normalized(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
-    """Apply OpenCV's Brown-Conrady (+ rational, thin-prism) model to normalized coords (N,2)."""
-    d = np.zeros(14)
-    d[: dist.size] = dist
-    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4, tx, ty = d
-    x, y = xy[:, 0], xy[:, 1]
+def brown_conrady(x, y, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4):
+    """OpenCV's distortion (Brown-Conrady, rational, thin prism) of normalized x, y.
+
+    Plain arithmetic, so it takes numpy arrays or floats, and numba compiles
+    it as it is (``tracking.contour``'s fused sampling loop calls it).
+    """
     r2 = x * x + y * y
     r4 = r2 * r2
     r6 = r4 * r2
     radial = (1.0 + k1 * r2 + k2 * r4 + k3 * r6) / (1.0 + k4 * r2 + k5 * r4 + k6 * r6)
     xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x) + s1 * r2 + s2 * r4
     yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y + s3 * r2 + s4 * r4
+    return xd, yd
+
+
+def distort_normalized(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Apply OpenCV's Brown-Conrady (+ rational, thin-prism) model to normalized coords (N,2)."""
+    d = np.zeros(14)
+    d[: dist.size] = dist
+    tx, ty = d[12], d[13]
+    xd, yd = brown_conrady(xy[:, 0], xy[:, 1], *d[:12])
     out = np.stack([xd, yd], axis=1)
     if tx != 0.0 or ty != 0.0:
         # the tilted-sensor model is rare; OpenCV is the reference for it

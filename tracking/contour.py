@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bimimic.calibration.rig import Camera, project_camera_points
+from bimimic.calibration.rig import Camera, brown_conrady, project_camera_points
 
 try:
     import numba
@@ -38,14 +38,7 @@ def _sample_kernel(X, R, t, K, d, image, out):  # pragma: no cover - compiled
         if not z > 1e-9:  # behind the camera, or NaN
             out[n] = 0.0
             continue
-        x /= z
-        y /= z
-        r2 = x * x + y * y
-        r4 = r2 * r2
-        r6 = r4 * r2
-        radial = (1.0 + k1 * r2 + k2 * r4 + k3 * r6) / (1.0 + k4 * r2 + k5 * r4 + k6 * r6)
-        xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x) + s1 * r2 + s2 * r4
-        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y + s3 * r2 + s4 * r4
+        xd, yd = _distort(x / z, y / z, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)
         u = K[0, 0] * xd + K[0, 1] * yd + K[0, 2]
         v = K[1, 1] * yd + K[1, 2]
         if not (u >= 0.0 and v >= 0.0 and u <= w - 1.001 and v <= h - 1.001):
@@ -65,6 +58,7 @@ def _sample_kernel(X, R, t, K, d, image, out):  # pragma: no cover - compiled
 
 
 if numba is not None:
+    _distort = numba.njit(cache=True, nogil=True, inline="always")(brown_conrady)
     _sample_kernel = numba.njit(cache=True, nogil=True)(_sample_kernel)
 
 

@@ -1170,10 +1170,7 @@ def track_recording(
     tracker = BodyTracker(recording.rig, height, options, seed, fps, collect_debug)
     T = recording.n_frames if max_frames is None else min(recording.n_frames, max_frames)
     times = np.asarray(recording.timestamps[:T], np.float64)
-    joints = {a: np.full((T, 4), np.nan) for a in ARMS}
-    hands = {a: np.full((T, 3), np.nan) for a in ARMS}
     valid = {a: np.zeros(T, bool) for a in ARMS}
-    world = {n: np.full((T, 3), np.nan) for n in OUTPUT_POINTS}
     observed = {n: np.full((T, 3), np.nan) for n in ("head", "left", "right")}
     conf = {
         k: np.full(T, np.nan) for k in ("ess", "best_loglik", "left_gradient", "right_gradient")
@@ -1212,28 +1209,24 @@ def track_recording(
         for a in ARMS:
             conf[f"{a}_gradient"][i] = res.arm_gradient[a]
             valid[a][i] = res.valid[a]
-            if res.valid[a]:
-                joints[a][i] = res.joints[a]
-                hands[a][i] = res.hand_body[a]
+    # the outputs, all frames at once, from the states: smoothed offline and
+    # zero-phase (the filter's frame-to-frame jitter, without lag) unless off
+    S = smooth_runs(states, tracker.opts.filter.smooth_s * fps)
+    joints = {a: np.full((T, 4), np.nan) for a in ARMS}
+    hands = {a: np.full((T, 3), np.nan) for a in ARMS}
+    world = {n: np.full((T, 3), np.nan) for n in OUTPUT_POINTS}
+    ok = np.isfinite(S).all(axis=1)
+    if ok.any():
+        rows = np.flatnonzero(ok)
+        out_j, out_h, out_p = tracker.outputs_of_states(S[ok])
+        for a in ARMS:
+            v = valid[a][ok]
+            joints[a][rows[v]] = out_j[a][v]
+            hands[a][rows[v]] = out_h[a][v]
         for n in OUTPUT_POINTS:
             arm = n.split("_")[0]
-            if arm not in ARMS or res.valid[arm]:
-                world[n][i] = tracker.to_world(res.points_track[n])
-    smooth = tracker.opts.filter.smooth_s * fps
-    if smooth > 0:
-        # zero-phase, offline: the filter's frame-to-frame jitter, without lag
-        S = smooth_runs(states, smooth)
-        ok = np.isfinite(S).all(axis=1)
-        if ok.any():
-            out_j, out_h, out_p = tracker.outputs_of_states(S[ok])
-            for a in ARMS:
-                v = valid[a][ok]
-                joints[a][np.flatnonzero(ok)[v]] = out_j[a][v]
-                hands[a][np.flatnonzero(ok)[v]] = out_h[a][v]
-            for n in OUTPUT_POINTS:
-                arm = n.split("_")[0]
-                keep = valid[arm][ok] if arm in ARMS else np.ones(int(ok.sum()), bool)
-                world[n][np.flatnonzero(ok)[keep]] = tracker.to_world(out_p[n][keep])
+            keep = valid[arm][ok] if arm in ARMS else np.ones(len(rows), bool)
+            world[n][rows[keep]] = tracker.to_world(out_p[n][keep])
     arms = {
         a: ArmStreams(
             time=times,
