@@ -88,6 +88,11 @@ class IdentityOptions:
     #: front of them in the two views, so the pieces' disparity is off by
     #: pixels; 1 m = their depth is hardly used, the track's own carries on
     face_piece_depth_noise_m: float = 1.0
+    #: a hand near the face is also looked for by its disparity: the skin
+    #: pixels that match the right image better at a hand's depth than at the
+    #: face's (tracking.depth_layers); "off", "add" (one more piece) or
+    #: "replace" (the face's cut-out pieces are dropped where it finds the hand)
+    face_layer: str = "off"
     process_noise: float = 2.0  # m/s^2 white acceleration (std)
     measurement_noise_m: float = 0.015  # across the view (x, y of the left camera)
     depth_noise_m: float = 0.03  # along it (z)
@@ -117,6 +122,10 @@ class IdentityOptions:
         r = tuple(r) if isinstance(r, (list, tuple)) else (r,)
         if len(r) != 2 or not 0 < r[0] < r[1]:
             raise ValueError(f"head_radius_h must be two numbers 0 < low < high, got {r!r}")
+        if self.face_layer not in ("off", "add", "replace"):
+            raise ValueError(
+                f"face_layer must be 'off', 'add' or 'replace', got {self.face_layer!r}"
+            )
         if self.face_piece_depth_noise_m <= 0:
             raise ValueError("face_piece_depth_noise_m must be positive")
 
@@ -157,6 +166,10 @@ class LikelihoodOptions:
     #: f_i of a hand = wrist + this x (TCP - wrist): the skin blob centres at the
     #: middle of the whole hand (0.5 hand lengths), beyond the TCP (0.4); 1 = the TCP
     hand_blob_ratio: float = 1.25
+    #: a hand pointing at the camera is measured at its fingertip end: the blob
+    #: point moves there by exp(-(l / (end_on_scale r))^2), l the hand's axis
+    #: length across the ray, r its radius (tracking.hand_point; 0 = off)
+    end_on_scale: float = 0.0
     use_gradient: bool = True
     use_distance: bool = True
     #: skin-region cue (tracking.region): each hand's TCP and fingertip end

@@ -39,8 +39,10 @@ from bimimic.tracking.contour import (
     project_points,
     sample_image,
 )
+from bimimic.tracking.depth_layers import nearer_layer
 from bimimic.tracking.fusion import arm_from_hand, reference_swivel
 from bimimic.tracking.gradient import gradient_image
+from bimimic.tracking.hand_point import hand_blob_distance, hand_blob_point
 from bimimic.tracking.likelihood import (
     distance_term,
     nearest_on_segment,
@@ -307,9 +309,15 @@ class BodyTracker:
             f = pts[f"{arm}_hand"]
             if c is not None and lo.hand_surface_radii:
                 c = c + lo.hand_surface_radii * self.hand_radius * c / np.linalg.norm(c)
-            if lo.hand_blob_ratio != 1.0:
-                wrist = pts[f"{arm}_wrist"]
-                f = wrist + lo.hand_blob_ratio * (f - wrist)
+            if lo.hand_blob_ratio != 1.0 or lo.end_on_scale > 0:
+                f = hand_blob_point(
+                    pts[f"{arm}_wrist"],
+                    f,
+                    lo.hand_blob_ratio,
+                    self.hand_end_ratio,
+                    self.hand_radius,
+                    lo.end_on_scale,
+                )
             if c is not None and lo.hand_axis:
                 wrist = pts[f"{arm}_wrist"]
                 f = nearest_on_segment(wrist, wrist + self.hand_end_ratio * (f - wrist), c)
@@ -377,8 +385,13 @@ class BodyTracker:
         fraction: float,
         swivel_ref: float,
         swivel_std: float,
+        blob_ratio: float | None = None,
     ) -> None:
-        """Prioritized fusion: re-draw a fraction of the arm particles from the hand by IK."""
+        """Prioritized fusion: re-draw a fraction of the arm particles from the hand by IK.
+
+        ``blob_ratio``: where on the hand's axis the hand point lies (wrist ->
+        TCP units; default ``likelihood.hand_blob_ratio``).
+        """
         pf = self.pf
         n = int(round(fraction * pf.n))
         if n == 0:
@@ -391,7 +404,7 @@ class BodyTracker:
         hand_b = np.einsum("pji,pj->pi", R, target - o)  # R^T (x - o)
         swivel = swivel_ref + self.rng.standard_normal(n) * swivel_std
         # out of reach (the torso estimate is a little off): the arm stretches toward the hand
-        ratio = self.opts.likelihood.hand_blob_ratio
+        ratio = self.opts.likelihood.hand_blob_ratio if blob_ratio is None else blob_ratio
         q4, _ = arm_from_hand(self.body, arm, hand_b, swivel, ratio * self.body.tcp_distance)
         lo, hi = self.limits[ARM_SLICE[arm], 0], self.limits[ARM_SLICE[arm], 1]
         ok = np.isfinite(q4).all(axis=1)
@@ -514,6 +527,58 @@ class BodyTracker:
             cut.append(out)
         bl, br = (find_blobs(m, self._skin) for m in cut)
         return self._stereo(bl, br, greys, tuple(cut), None, window)
+
+    def _hands_before_face(self, masks, pred) -> StereoBlobs | None:
+        """Points of tracked hands in front of the face, found by their disparity.
+
+        For each tracked hand that the model expects near the head in the
+        left image and at least a head radius nearer the cameras, the skin
+        round its predicted image position is swept over the hand's possible
+        depths (``tracking.depth_layers.nearer_layer``).  None where none is found.
+        """
+        L = self.body.lengths
+        f = float(self.track_rig.left.K[0, 0])
+        head = pred["head"][0]
+        if not np.isfinite(head).all():
+            return None
+        z_head = float(head[2])
+        r_head = L["head_radius"] * f / max(z_head, 0.1)
+        uv_head = project_points(self.views[0], head[None, None, :])[0, 0]
+        points, areas = [], []
+        for arm in ARMS:
+            if arm not in self.ids.tracks:
+                continue
+            hand = pred[f"{arm}_hand"][0]
+            uv = project_points(self.views[0], hand[None, None, :])[0, 0]
+            if not np.isfinite(uv).all() or np.linalg.norm(uv - uv_head) > 2.5 * r_head:
+                continue
+            far = z_head - L["head_radius"]
+            z = float(hand[2])
+            if z > far - 0.05:
+                continue  # beside the face, not in front of it: no depth to tell them apart
+            half = 0.6 * L["hand"] * f / max(z, 0.1)
+            box = (uv[0] - half, uv[1] - half, uv[0] + half + 1, uv[1] + half + 1)
+            depths = (max(z - 0.2, 0.3), min(z + 0.2, far - 0.05))
+            found = nearer_layer(
+                self.track_rig, self._greys, masks[0], box, depths, z_head - 0.5 * L["head_radius"]
+            )
+            if found is not None:
+                points.append(found[0])
+                areas.append(self.ids.tracks[arm].area)
+        if not points:
+            return None
+        k = len(points)
+        P = np.array(points)
+        a = np.array(areas)
+        return StereoBlobs(
+            P,
+            np.full(k, -1, np.intp),
+            np.full(k, -1, np.intp),
+            a,
+            np.zeros(k),
+            np.sqrt(a / np.pi) * P[:, 2] / f,
+            np.ones(k),
+        )
 
     def _initial_look(self, bl, br, masks, obs) -> tuple[StereoBlobs, dict[str, int], bool]:
         """Head and hands at (re-)initialisation, and whether the head came from cut masks.
@@ -821,9 +886,17 @@ class BodyTracker:
             # (pieces, whether the blobs they were cut from are no hand's, their depth noise)
             pieces = []
             io = self.opts.identity
+            layer = None
+            if io.face_layer != "off":
+                layer = self._hands_before_face(masks, pred)
             if io.split_head:
                 split = self._hand_pairs_off_head(masks, self._greys, pred, window)
+                if split is not None and layer is not None and io.face_layer == "replace":
+                    far = np.linalg.norm(split.points[:, None] - layer.points[None], axis=2)
+                    split = split.subset(far.min(axis=1) > io.split_near_m)
                 pieces.append((split, False, io.face_piece_depth_noise_m))
+            if layer is not None:
+                pieces.append((layer, False, io.depth_noise_m))
             if io.split_touching:
                 split = self._hand_pairs_split(masks, self._greys, pred, window)
                 pieces.append((split, True, io.depth_noise_m))
@@ -876,7 +949,10 @@ class BodyTracker:
                     elbow = None if recovering else self._est_body[f"{arm}_elbow"]
                     ref = self._reference_swivel(arm, hb, elbow)
                     frac = 0.9 if recovering else fo.fusion_fraction
-                    self._fuse(arm, hand, frac, ref, 0.6 if recovering else fo.fusion_swivel_std)
+                    ratio = self._blob_ratio(arm)
+                    self._fuse(
+                        arm, hand, frac, ref, 0.6 if recovering else fo.fusion_swivel_std, ratio
+                    )
                 if observed["head"] is not None and fo.fusion_fraction > 0:
                     # a head found again after a while re-anchors most of the torsos
                     self._fuse_torso(observed["head"], 0.9 if self.missing_head > 3 else 0.3)
@@ -960,6 +1036,20 @@ class BodyTracker:
                 w = normalise_log_weights(parts[:, k] + parts[:, 0])
                 est[ARM_SLICE[arm]] = w @ pf.particles[:, ARM_SLICE[arm]]
         return est
+
+    def _blob_ratio(self, arm: str) -> float:
+        """Where the last estimate's hand point lies on the hand's axis (wrist -> TCP units)."""
+        lo = self.opts.likelihood
+        p = self._est_points
+        t = hand_blob_distance(
+            p[f"{arm}_wrist"][None],
+            p[f"{arm}_hand"][None],
+            lo.hand_blob_ratio,
+            self.hand_end_ratio,
+            self.hand_radius,
+            lo.end_on_scale,
+        )
+        return float(t[0])
 
     def _fuse_torso(self, head: np.ndarray, fraction: float) -> None:
         """Re-draw a fraction of torso positions from the head point (keeps their yaw)."""

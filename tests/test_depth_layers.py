@@ -1,0 +1,129 @@
+"""A hand in front of the face found by its disparity (tracking.depth_layers)."""
+
+import numpy as np
+import pytest
+
+from bimimic.calibration.rig import Camera, StereoRig, default_rig, project, triangulate
+from bimimic.tracking.depth_layers import local_ncc, nearer_layer
+
+F, B = 530.0, 0.11  # focal length (px) and baseline (m), the ARMAR-III head's
+W, H = 320, 240
+
+
+def _parallel_rig() -> StereoRig:
+    K = np.array([[F, 0, W / 2], [0, F, H / 2], [0, 0, 1.0]])
+    left = Camera(K, np.zeros(5), np.eye(3), np.zeros(3), (W, H))
+    right = Camera(K, np.zeros(5), np.eye(3), np.array([-B, 0.0, 0.0]), (W, H))
+    return StereoRig(left, right)
+
+
+def _scene(z_face: float, z_hand: float | None, rng: np.random.Generator):
+    """Left/right grey images of a textured face plane and a textured hand square in front."""
+    # a smoothed random texture: every window has structure, as skin edges and shading do
+    import cv2
+
+    def texture(h, w):
+        t = rng.uniform(0, 255, (h, w)).astype(np.float32)
+        return cv2.GaussianBlur(t, (0, 0), 1.2)
+
+    face = texture(H, W + 80)
+    hand = texture(H, W + 80)
+    box = (140, 90, 190, 140)  # the hand's square in the left image
+    d_face = F * B / z_face
+    xs = np.arange(W)
+    left = face[:, xs + 40].copy()
+    right = face[:, np.round(xs + 40 + d_face).astype(int)].copy()
+    if z_hand is not None:
+        d_hand = F * B / z_hand
+        x0, y0, x1, y1 = box
+        left[y0:y1, x0:x1] = hand[y0:y1, x0 + 40 : x1 + 40]
+        # the square seen from the right camera, d_hand px to the left
+        r0, r1 = int(round(x0 - d_hand)), int(round(x1 - d_hand))
+        right[y0:y1, r0:r1] = hand[y0:y1, x0 + 40 : x1 + 40]
+    mask = np.full((H, W), 255, np.uint8)  # face and hand are both skin
+    return left.clip(0, 255).astype(np.uint8), right.clip(0, 255).astype(np.uint8), mask, box
+
+
+def test_local_ncc_is_one_for_a_copy_and_low_for_noise():
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0, 255, (40, 40)).astype(np.float32)
+    same, std = local_ncc(a, a, 7)
+    assert np.all(same[5:-5, 5:-5] > 0.999)
+    assert np.all(std[5:-5, 5:-5] > 20)
+    other, _ = local_ncc(a, rng.uniform(0, 255, (40, 40)).astype(np.float32), 7)
+    assert np.abs(other[5:-5, 5:-5]).mean() < 0.25
+
+
+def test_a_hand_30_cm_in_front_of_the_face_is_found_at_its_place_and_depth():
+    rng = np.random.default_rng(1)
+    rig = _parallel_rig()
+    z_face, z_hand = 2.1, 1.8
+    L, R, mask, (x0, y0, x1, y1) = _scene(z_face, z_hand, rng)
+    look = (x0 - 30, y0 - 30, x1 + 30, y1 + 30)  # larger than the hand, face all round
+    found = nearer_layer(rig, (L, R), mask, look, (1.5, 2.0), z_face)
+    assert found is not None
+    X, count = found
+    centre = np.array([(x0 + x1 - 1) / 2, (y0 + y1 - 1) / 2])
+    truth = triangulate(rig, centre[None], (centre - [F * B / z_hand, 0])[None])[0]
+    assert abs(X[2] - z_hand) < 0.03  # one pixel of disparity is ~6 cm here
+    assert np.linalg.norm(project(rig.left, X[None])[0] - centre) < 4.0
+    assert np.linalg.norm(X[:2] - truth[:2]) < 0.01
+    assert count > 0.5 * (x1 - x0) * (y1 - y0)  # most of the hand, little of the face
+
+
+def test_no_hand_in_front_of_the_face_finds_nothing():
+    rng = np.random.default_rng(2)
+    rig = _parallel_rig()
+    L, R, mask, (x0, y0, x1, y1) = _scene(2.1, None, rng)
+    assert (
+        nearer_layer(rig, (L, R), mask, (x0 - 30, y0 - 30, x1 + 30, y1 + 30), (1.5, 2.0), 2.1)
+        is None
+    )
+
+
+def test_a_flat_patch_or_a_box_off_the_image_finds_nothing():
+    rig = default_rig().in_left_frame()
+    flat = np.full((480, 640), 128, np.uint8)
+    mask = np.full((480, 640), 255, np.uint8)
+    assert nearer_layer(rig, (flat, flat), mask, (300, 200, 360, 260), (1.5, 2.0), 2.1) is None
+    rng = np.random.default_rng(3)
+    noise = rng.integers(0, 255, (480, 640), dtype=np.uint8)
+    assert nearer_layer(rig, (noise, noise), mask, (630, 470, 700, 520), (1.5, 2.0), 2.1) is None
+
+
+@pytest.mark.parametrize("z_hand", [1.6, 1.9])
+def test_the_depth_holds_on_the_real_head_with_its_distortion(z_hand):
+    """ARMAR-III's calibration (distortion, a few px off row-aligned): depth within 5 cm."""
+    import cv2
+
+    from bimimic.calibration.rig import undistort_points
+
+    rig = default_rig().in_left_frame()
+    rng = np.random.default_rng(4)
+    z_face = 2.2
+    box = (300, 200, 350, 250)
+    centre = np.array([[324.5, 224.5]])
+    xy = undistort_points(rig.left, centre)[0]
+
+    def shift(z):  # where the right camera sees the left pixel ``centre`` at depth z
+        return project(rig.right, np.array([[xy[0] * z, xy[1] * z, z]]))[0] - centre[0]
+
+    def moved(img, s):
+        M = np.float32([[1, 0, s[0]], [0, 1, s[1]]])
+        return cv2.warpAffine(img, M, (640, 480), flags=cv2.INTER_LINEAR)
+
+    tex = [
+        cv2.GaussianBlur(rng.uniform(0, 255, (480, 640)).astype(np.float32), (0, 0), 1.2)
+        for _ in range(2)
+    ]
+    inside = np.zeros((480, 640), np.float32)
+    inside[box[1] : box[3], box[0] : box[2]] = 1
+    left = np.where(inside > 0, tex[1], tex[0])
+    s_face, s_hand = shift(z_face), shift(z_hand)
+    right = np.where(moved(inside, s_hand) > 0.5, moved(tex[1], s_hand), moved(tex[0], s_face))
+    skin = np.full((480, 640), 255, np.uint8)
+    look = (box[0] - 30, box[1] - 30, box[2] + 30, box[3] + 30)
+    greys = (left.astype(np.uint8), right.astype(np.uint8))
+    found = nearer_layer(rig, greys, skin, look, (z_hand - 0.2, z_face - 0.15), z_face)
+    assert found is not None
+    assert abs(found[0][2] - z_hand) < 0.05
