@@ -51,8 +51,9 @@ def nearer_layer(
     window: int = 7,
     min_ncc: float = 0.6,
     margin: float = 0.1,
-    min_texture: float = 4.0,
+    min_texture: float = 2.0,
     min_px: int = 20,
+    min_gap_px: float = 2.0,
 ) -> tuple[np.ndarray, int] | None:
     """The 3D point (left camera frame) of the skin in ``box`` that lies nearer than the face.
 
@@ -61,7 +62,8 @@ def nearer_layer(
     region to look in; ``depths`` (near, far) the depths the hand may have,
     ``far_depth`` the face's.  A skin pixel (or one within 2 px of skin: a
     hand's edge against the face is its own) is the hand's where it is
-    textured (grey std >= ``min_texture`` in the window), its best NCC over
+    textured across the rows (mean |d grey / du| >= ``min_texture`` per
+    px in the window: horizontal stripes match at every shift), its best NCC over
     the hand's depths is at least ``min_ncc`` and beats its NCC at the face's
     depth by ``margin``.  Returns the point and the number of such pixels,
     or None with fewer than ``min_px``.
@@ -79,6 +81,7 @@ def nearer_layer(
     n = int(np.ceil(abs(ends[0, 0] - ends[1, 0]))) + 1
     shifts = np.round(ends[0][None] + np.linspace(0.0, 1.0, n)[:, None] * (ends[1] - ends[0])[None])
     shifts = np.unique(shifts.astype(int), axis=0)
+    shifts = shifts[np.linalg.norm(shifts - face[None], axis=1) >= min_gap_px]
     face_i = np.round(face).astype(int)
     a = L[y0:y1, x0:x1].astype(np.float32)
 
@@ -90,15 +93,18 @@ def nearer_layer(
             0
         ]
 
-    at_face = ncc(face_i)
+    near_face = [ncc(face_i + [du, 0]) for du in (-1, 0, 1)]
     scores = [ncc(s) for s in shifts]
     keep = [k for k, s in enumerate(scores) if s is not None]
-    if at_face is None or not keep:
+    if any(s is None for s in near_face) or not keep:
         return None
+    at_face = np.max(near_face, axis=0)
     shifts = shifts[keep]
     stack = np.stack([scores[k] for k in keep])  # (D, h, w)
     best = stack.max(axis=0)
-    _, texture = local_ncc(a, a, window)
+    # texture across the epipolar lines: rows of stripes match at every shift
+    gx = np.abs(cv2.Sobel(a, cv2.CV_32F, 1, 0, ksize=3, scale=0.125))
+    texture = cv2.boxFilter(gx, -1, (window, window))
     skin = cv2.dilate(mask[y0:y1, x0:x1], np.ones((5, 5), np.uint8)) > 0
     sel = skin & (texture >= min_texture) & (best >= min_ncc) & (best >= at_face + margin)
     count = int(sel.sum())

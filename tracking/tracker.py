@@ -559,8 +559,17 @@ class BodyTracker:
             half = 0.6 * L["hand"] * f / max(z, 0.1)
             box = (uv[0] - half, uv[1] - half, uv[0] + half + 1, uv[1] + half + 1)
             depths = (max(z - 0.2, 0.3), min(z + 0.2, far - 0.05))
+            # most of a hand's pixels: a few on a stripe or the face's rim that
+            # happen to match nearer are no hand
+            min_px = max(20, int(0.3 * self.ids.tracks[arm].area))
             found = nearer_layer(
-                self.track_rig, self._greys, masks[0], box, depths, z_head - 0.5 * L["head_radius"]
+                self.track_rig,
+                self._greys,
+                masks[0],
+                box,
+                depths,
+                z_head - 0.5 * L["head_radius"],
+                min_px=min_px,
             )
             if found is not None:
                 points.append(found[0])
