@@ -127,3 +127,33 @@ def test_the_depth_holds_on_the_real_head_with_its_distortion(z_hand):
     found = nearer_layer(rig, greys, skin, look, (z_hand - 0.2, z_face - 0.15), z_face)
     assert found is not None
     assert abs(found[0][2] - z_hand) < 0.05
+
+
+def test_a_rendered_hand_in_front_of_the_neck_keeps_its_point(tmp_path):
+    """Unscrewing: the right hand turns the lid in front of the neck (frames 62-79 of this
+    render, ~27 cm nearer than the head).  Its blob merges with the face's; the plane
+    sweep finds it again, and the tracked hand follows."""
+    from _tracker_data import make_recording
+
+    from bimimic.capture.recording import open_recording
+    from bimimic.motion_csv import read_joint_position_csv
+    from bimimic.tracking.options import TrackerOptions
+    from bimimic.tracking.tracker import track_recording
+
+    folder = make_recording(tmp_path / "rec", "unscrewing", seed=3, frames=40, start=40)
+    rec = open_recording(folder)
+    gt = read_joint_position_csv(folder / "ground_truth.csv")
+    wrist, tcp = gt.points["right_wrist"], gt.points["right_hand"]
+    middle = wrist + 1.25 * (tcp - wrist)
+    last = slice(30, 40)  # frames 70-79, the hand in front of the neck
+    good, err = {}, {}
+    for layer in ("off", "replace"):
+        opts = TrackerOptions.from_dict({"identity": {"face_layer": layer}})
+        out = track_recording(rec, opts, seed=0)
+        off_by = np.linalg.norm(out.observed["right"][last] - middle[last], axis=1)
+        good[layer] = int(np.sum(off_by < 0.03))  # NaN (no c_i) is not good
+        err[layer] = np.linalg.norm(out.positions.points["right_hand"][22:] - tcp[22:], axis=1)
+    assert good["replace"] >= 8
+    assert good["off"] <= 3  # the scene does what it should: the cut-out pieces are cm off
+    assert np.nanmean(err["replace"]) < 0.04
+    assert np.nanmean(err["replace"]) < 0.7 * np.nanmean(err["off"])

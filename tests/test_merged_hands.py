@@ -112,6 +112,8 @@ def test_bad_new_options_are_clear_errors():
         ({"identity": {"head_radius_h": [0.08, 0.04]}}, "head_radius_h must be two numbers"),
         ({"identity": {"face_piece_depth_noise_m": 0.0}}, "face_piece_depth_noise_m"),
         ({"filter": {"smooth_s": -0.1}}, "smooth_s must be >= 0"),
+        ({"likelihood": {"end_on_scale": -1}}, "end_on_scale must be >= 0"),
+        ({"identity": {"face_layer": "yes"}}, "face_layer must be 'off', 'add' or 'replace'"),
     ):
         with pytest.raises(ValueError, match=msg):
             TrackerOptions.from_dict(bad)

@@ -92,7 +92,7 @@ class IdentityOptions:
     #: pixels that match the right image better at a hand's depth than at the
     #: face's (tracking.depth_layers); "off", "add" (one more piece) or
     #: "replace" (the face's cut-out pieces are dropped where it finds the hand)
-    face_layer: str = "off"
+    face_layer: str = "replace"
     process_noise: float = 2.0  # m/s^2 white acceleration (std)
     measurement_noise_m: float = 0.015  # across the view (x, y of the left camera)
     depth_noise_m: float = 0.03  # along it (z)
@@ -169,7 +169,7 @@ class LikelihoodOptions:
     #: a hand pointing at the camera is measured at its fingertip end: the blob
     #: point moves there by exp(-(l / (end_on_scale r))^2), l the hand's axis
     #: length across the ray, r its radius (tracking.hand_point; 0 = off)
-    end_on_scale: float = 0.0
+    end_on_scale: float = 0.5
     use_gradient: bool = True
     use_distance: bool = True
     #: skin-region cue (tracking.region): each hand's TCP and fingertip end
@@ -184,6 +184,8 @@ class LikelihoodOptions:
     def __post_init__(self) -> None:
         if self.normalisation not in ("none", "range"):
             raise ValueError(f"normalisation must be 'none' or 'range', got {self.normalisation!r}")
+        if not self.end_on_scale >= 0:
+            raise ValueError(f"end_on_scale must be >= 0 (0 = off), got {self.end_on_scale}")
         if self.sigma_d <= 0 or self.sigma_g <= 0:
             raise ValueError("sigma_d and sigma_g must be positive")
 
