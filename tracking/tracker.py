@@ -531,8 +531,9 @@ class BodyTracker:
     def _hands_before_face(self, masks, pred) -> StereoBlobs | None:
         """Points of tracked hands in front of the face, found by their disparity.
 
-        For each tracked hand that the model expects near the head in the
-        left image and at least a head radius nearer the cameras, the skin
+        For each tracked hand that the model expects near the head (2.5 head
+        radii) or the neck (1.5) in the left image and at least a head radius
+        + 5 cm nearer the cameras, the skin
         round its predicted image position is swept over the hand's possible
         depths (``tracking.depth_layers.nearer_layer``).  None where none is found.
         """
@@ -544,13 +545,20 @@ class BodyTracker:
         z_head = float(head[2])
         r_head = L["head_radius"] * f / max(z_head, 0.1)
         uv_head = project_points(self.views[0], head[None, None, :])[0, 0]
+        uv_neck = project_points(self.views[0], pred["neck"][:, None, :])[0, 0]
         points, areas = [], []
         for arm in ARMS:
             if arm not in self.ids.tracks:
                 continue
             hand = pred[f"{arm}_hand"][0]
             uv = project_points(self.views[0], hand[None, None, :])[0, 0]
-            if not np.isfinite(uv).all() or np.linalg.norm(uv - uv_head) > 2.5 * r_head:
+            if not np.isfinite(uv).all():
+                continue
+            # the face's blob goes on down the neck: a hand in front of the chin or
+            # neck merges with it as well
+            on_neck = nearest_on_segment(uv_head[None], uv_neck[None], uv)[0]
+            near = np.linalg.norm(uv - uv_head) <= 2.5 * r_head
+            if not (near or np.linalg.norm(uv - on_neck) <= 1.5 * r_head):
                 continue
             far = z_head - L["head_radius"]
             z = float(hand[2])
@@ -649,20 +657,26 @@ class BodyTracker:
             return None
         return tuple(m if c is None else c for m, c in zip(masks, cut, strict=True))
 
-    def _add_pieces(self, obs, split, candidates, acquire, model_pred, exclude_cut=False):
+    def _add_pieces(
+        self, obs, split, candidates, acquire, model_pred, exclude_cut=False, n_whole=None
+    ):
         """``obs`` with the pairs of cut-up blobs added, and who may take them.
 
         A piece (of a blob with the face cut out, or of two touching hands
         cut apart) is only for a hand being tracked and within
         ``split_near_m`` of where the model expects it: a fragment is no hand
         to start a track on, and a face remnant within a hand's gate is no hand.
-        With ``exclude_cut`` no hand may take a blob that was cut up.
+        With ``exclude_cut`` no hand may take a blob that was cut up; only the
+        first ``n_whole`` points of ``obs`` (all by default) are whole blobs
+        (pieces added before have no twin among these pieces and were not cut).
         """
         cut = np.zeros(len(obs), bool)
         if split is not None and len(split) and len(obs):
             # a blob that was not cut is in both sets: keep only the new pieces
             gap = np.linalg.norm(split.points[:, None] - obs.points[None], axis=2)
             cut = gap.min(axis=0) > 0.03
+            if n_whole is not None:
+                cut[n_whole:] = False
             split = split.subset(gap.min(axis=1) > 0.03)
         if split is None or not len(split):
             return obs, candidates
@@ -910,10 +924,11 @@ class BodyTracker:
                 split = self._hand_pairs_split(masks, self._greys, pred, window)
                 pieces.append((split, True, io.depth_noise_m))
             depth_noise = np.full(len(obs), io.depth_noise_m)
+            n_whole = len(obs)
             for split, exclude, noise in pieces:
                 n_before = len(obs)
                 obs, candidates = self._add_pieces(
-                    obs, split, candidates, acquire, model_pred, exclude
+                    obs, split, candidates, acquire, model_pred, exclude, n_whole
                 )
                 depth_noise = np.concatenate([depth_noise, np.full(len(obs) - n_before, noise)])
             observed = self.ids.update(
