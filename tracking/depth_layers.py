@@ -54,7 +54,8 @@ def nearer_layer(
     min_texture: float = 2.0,
     min_px: int = 20,
     min_gap_px: float = 2.0,
-) -> tuple[np.ndarray, int] | None:
+    seeds: np.ndarray | None = None,
+):
     """The 3D point (left camera frame) of the skin in ``box`` that lies nearer than the face.
 
     ``rig`` is in the left camera's frame; ``greys`` are the raw grey images;
@@ -66,14 +67,19 @@ def nearer_layer(
     px in the window: horizontal stripes match at every shift), its best NCC over
     the hand's depths is at least ``min_ncc`` and beats its NCC at the face's
     depth by ``margin``.  Returns the point and the number of such pixels,
-    or None with fewer than ``min_px``.
+    or None with fewer than ``min_px``.  With ``seeds`` (S, 2), the image
+    positions where S hands are expected in the box, the pixels are split
+    between them (each to its nearest centre, the centres moved to their
+    pixels' mean) and a list of S such results comes back.
     """
     L, R = greys
     H, W = L.shape[:2]
-    x0, y0 = max(int(box[0]), 0), max(int(box[1]), 0)
-    x1, y1 = min(int(box[2]), W), min(int(box[3]), H)
+    pad = window // 2 + 1
+    x0, y0 = max(int(box[0]) - pad, 0), max(int(box[1]) - pad, 0)
+    x1, y1 = min(int(box[2]) + pad, W), min(int(box[3]) + pad, H)
+    nothing = None if seeds is None else [None] * len(seeds)
     if x1 - x0 < 2 * window or y1 - y0 < 2 * window:
-        return None
+        return nothing
     centre = np.array([(x0 + x1 - 1) / 2.0, (y0 + y1 - 1) / 2.0])
     ends = _shift_at(rig, centre, np.array([depths[0], depths[1]]))
     face = _shift_at(rig, centre, np.array([far_depth]))[0]
@@ -83,33 +89,76 @@ def nearer_layer(
     shifts = np.unique(shifts.astype(int), axis=0)
     shifts = shifts[np.linalg.norm(shifts - face[None], axis=1) >= min_gap_px]
     face_i = np.round(face).astype(int)
+    if not len(shifts):
+        return nothing
+    hyps = np.concatenate([face_i[None] + [[-1, 0], [0, 0], [1, 0]], shifts])
+    # the right image's region that every shifted box covers, with its local
+    # means and variances computed once; each hypothesis then costs one box filter
+    lo, hi = hyps.min(axis=0), hyps.max(axis=0)
+    X0, Y0 = x0 + lo[0], y0 + lo[1]
+    X1, Y1 = x1 + hi[0], y1 + hi[1]
+    if X0 < 0 or Y0 < 0 or X1 > W or Y1 > H:
+        return nothing
+    k = (window, window)
     a = L[y0:y1, x0:x1].astype(np.float32)
+    ma = cv2.boxFilter(a, -1, k)
+    sa = np.sqrt(np.maximum(cv2.boxFilter(a * a, -1, k) - ma * ma, 0.0))
+    b = R[Y0:Y1, X0:X1].astype(np.float32)
+    mb = cv2.boxFilter(b, -1, k)
+    sb = np.sqrt(np.maximum(cv2.boxFilter(b * b, -1, k) - mb * mb, 0.0))
+    h, w = y1 - y0, x1 - x0
 
-    def ncc(s: np.ndarray) -> np.ndarray | None:
-        X0, Y0 = x0 + s[0], y0 + s[1]
-        if X0 < 0 or Y0 < 0 or X0 + (x1 - x0) > W or Y0 + (y1 - y0) > H:
-            return None
-        return local_ncc(a, R[Y0 : Y0 + (y1 - y0), X0 : X0 + (x1 - x0)].astype(np.float32), window)[
-            0
-        ]
+    def ncc(s: np.ndarray) -> np.ndarray:
+        r = slice(s[1] - lo[1], s[1] - lo[1] + h), slice(s[0] - lo[0], s[0] - lo[0] + w)
+        cov = cv2.boxFilter(a * b[r], -1, k) - ma * mb[r]
+        return cov / (sa * sb[r] + 1e-3)
 
-    near_face = [ncc(face_i + [du, 0]) for du in (-1, 0, 1)]
-    scores = [ncc(s) for s in shifts]
-    keep = [k for k, s in enumerate(scores) if s is not None]
-    if any(s is None for s in near_face) or not keep:
-        return None
+    if not len(shifts):
+        return nothing
+    near_face = [ncc(v) for v in hyps[:3]]
+    stack = np.stack([ncc(v) for v in shifts])  # (D, h, w)
     at_face = np.max(near_face, axis=0)
-    shifts = shifts[keep]
-    stack = np.stack([scores[k] for k in keep])  # (D, h, w)
     best = stack.max(axis=0)
     # texture across the epipolar lines: rows of stripes match at every shift
     gx = np.abs(cv2.Sobel(a, cv2.CV_32F, 1, 0, ksize=3, scale=0.125))
-    texture = cv2.boxFilter(gx, -1, (window, window))
+    texture = cv2.boxFilter(gx, -1, k)
     skin = cv2.dilate(mask[y0:y1, x0:x1], np.ones((5, 5), np.uint8)) > 0
     sel = skin & (texture >= min_texture) & (best >= min_ncc) & (best >= at_face + margin)
+    # the windows that reach past the look-up box see its edge mirrored in the
+    # left image but real neighbours in the right one
+    sel[:pad] = sel[-pad:] = False
+    sel[:, :pad] = sel[:, -pad:] = False
+    if seeds is None:
+        return _layer_point(rig, sel, stack, shifts, (x0, y0), min_px)
+    # two hands in the box: their pixels go to the nearer of two centres that
+    # start at the seeds and follow the pixels (Lloyd's iterations)
+    ys, xs = np.nonzero(sel)
+    if len(xs) < min_px:
+        return [None] * len(seeds)
+    P = np.column_stack([xs + x0, ys + y0]).astype(float)
+    C = np.asarray(seeds, float).copy()
+    for _ in range(10):
+        lab = np.argmin(((P[:, None] - C[None]) ** 2).sum(axis=2), axis=1)
+        new = np.array(
+            [P[lab == j].mean(axis=0) if np.any(lab == j) else C[j] for j in range(len(C))]
+        )
+        if np.allclose(new, C, atol=0.1):
+            break
+        C = new
+    out = []
+    for j in range(len(C)):
+        part = np.zeros_like(sel)
+        part[ys[lab == j], xs[lab == j]] = True
+        out.append(_layer_point(rig, part, stack, shifts, (x0, y0), min_px))
+    return out
+
+
+def _layer_point(rig, sel, stack, shifts, origin, min_px):
+    """The selected pixels' centroid at the shift that maximises their mean NCC (or None)."""
     count = int(sel.sum())
     if count < min_px:
         return None
+    x0, y0 = origin
     ys, xs = np.nonzero(sel)
     uv = np.array([xs.mean() + x0, ys.mean() + y0])
     # the common shift: the peak of the selected pixels' mean NCC, with a parabola

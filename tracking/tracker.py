@@ -535,7 +535,9 @@ class BodyTracker:
         radii) or the neck (1.5) in the left image and at least a head radius
         + 5 cm nearer the cameras, the skin
         round its predicted image position is swept over the hand's possible
-        depths (``tracking.depth_layers.nearer_layer``).  None where none is found.
+        depths (``tracking.depth_layers.nearer_layer``); both hands in one
+        look-up box are swept once and the pixels split between them.  None
+        where none is found.
         """
         L = self.body.lengths
         f = float(self.track_rig.left.K[0, 0])
@@ -546,7 +548,8 @@ class BodyTracker:
         r_head = L["head_radius"] * f / max(z_head, 0.1)
         uv_head = project_points(self.views[0], head[None, None, :])[0, 0]
         uv_neck = project_points(self.views[0], pred["neck"][:, None, :])[0, 0]
-        points, areas = [], []
+        far = z_head - L["head_radius"]
+        looks = {}  # arm -> (image position, look-up half size, predicted depth)
         for arm in ARMS:
             if arm not in self.ids.tracks:
                 continue
@@ -560,28 +563,41 @@ class BodyTracker:
             near = np.linalg.norm(uv - uv_head) <= 2.5 * r_head
             if not (near or np.linalg.norm(uv - on_neck) <= 1.5 * r_head):
                 continue
-            far = z_head - L["head_radius"]
             z = float(hand[2])
             if z > far - 0.05:
                 continue  # beside the face, not in front of it: no depth to tell them apart
-            half = 0.6 * L["hand"] * f / max(z, 0.1)
-            box = (uv[0] - half, uv[1] - half, uv[0] + half + 1, uv[1] + half + 1)
-            depths = (max(z - 0.2, 0.3), min(z + 0.2, far - 0.05))
+            looks[arm] = (uv, 0.6 * L["hand"] * f / max(z, 0.1), z)
+        if not looks:
+            return None
+        groups = [[a] for a in looks]
+        if len(looks) == 2:
+            (ua, ha, _), (ub, hb, _) = looks.values()
+            if np.abs(ua - ub).max() <= max(ha, hb):
+                groups = [list(looks)]  # both hands in one box: one sweep, its pixels split
+        points, areas = [], []
+        for group in groups:
+            uvs = np.array([looks[a][0] for a in group])
+            half = max(looks[a][1] for a in group)
+            zs = [looks[a][2] for a in group]
+            lo, hi = uvs.min(axis=0) - half, uvs.max(axis=0) + half + 1
+            depths = (max(min(zs) - 0.2, 0.3), min(max(zs) + 0.2, far - 0.05))
             # most of a hand's pixels: a few on a stripe or the face's rim that
             # happen to match nearer are no hand
-            min_px = max(20, int(0.3 * self.ids.tracks[arm].area))
+            min_px = max(20, int(0.3 * min(self.ids.tracks[a].area for a in group)))
             found = nearer_layer(
                 self.track_rig,
                 self._greys,
                 masks[0],
-                box,
+                (lo[0], lo[1], hi[0], hi[1]),
                 depths,
                 z_head - 0.5 * L["head_radius"],
                 min_px=min_px,
+                seeds=uvs if len(group) > 1 else None,
             )
-            if found is not None:
-                points.append(found[0])
-                areas.append(self.ids.tracks[arm].area)
+            for arm, res in zip(group, found if len(group) > 1 else [found], strict=True):
+                if res is not None:
+                    points.append(res[0])
+                    areas.append(self.ids.tracks[arm].area)
         if not points:
             return None
         k = len(points)
