@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from bimimic.tracking.hand_point import end_on_weight, hand_blob_distance, hand_blob_point
+from bimimic.tracking.hand_point import HandPoint, end_on_weight
 
 R = 0.035  # hand radius (m)
 TCP, END = 0.4, 2.24  # wrist -> TCP, wrist -> fingertip sphere (hand_end_ratio x TCP)
@@ -17,17 +17,17 @@ def _hand(direction, at=(0.1, -0.2, 2.0), length=0.08):
 
 def test_a_hand_across_the_view_is_measured_at_its_middle():
     wrist, tcp = _hand([1.0, 0.2, 0.0])
-    f = hand_blob_point(wrist, tcp, 1.25, END, R, 0.5)
+    f = HandPoint(1.25, END, R, 0.5).point(wrist, tcp)
     np.testing.assert_allclose(f, wrist + 1.25 * (tcp - wrist), atol=1e-9)
 
 
 def test_a_hand_pointing_at_the_camera_is_measured_at_its_fingertips():
     wrist = np.array([[0.0, 0.0, 2.0]])
     tcp = np.array([[0.0, 0.0, 1.92]])  # straight toward the camera at the origin
-    f = hand_blob_point(wrist, tcp, 1.25, END, R, 0.5)
+    f = HandPoint(1.25, END, R, 0.5).point(wrist, tcp)
     np.testing.assert_allclose(f, wrist + END * (tcp - wrist), atol=1e-9)
     # pointing away: the forearm hides the hand's near end, the middle stays
-    away = hand_blob_point(wrist, 2 * wrist - tcp, 1.25, END, R, 0.5)
+    away = HandPoint(1.25, END, R, 0.5).point(wrist, 2 * wrist - tcp)
     np.testing.assert_allclose(away, wrist + 1.25 * (wrist - tcp), atol=1e-9)
 
 
@@ -53,5 +53,5 @@ def test_off_is_the_middle_everywhere():
     rng = np.random.default_rng(0)
     wrist = rng.normal(size=(20, 3)) * 0.2 + [0, 0, 2]
     tcp = wrist + rng.normal(size=(20, 3)) * 0.05
-    t = hand_blob_distance(wrist, tcp, 1.25, END, R, 0.0)
+    t = HandPoint(1.25, END, R, 0.0).distance(wrist, tcp)
     np.testing.assert_array_equal(t, np.full(20, 1.25))

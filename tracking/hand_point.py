@@ -11,6 +11,8 @@ projected length exceeds a fraction of its radius.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -40,35 +42,28 @@ def end_on_weight(
     return np.where(along < 0.0, w, 0.0)
 
 
-def hand_blob_distance(
-    wrist: np.ndarray,
-    tcp: np.ndarray,
-    blob_ratio: float,
-    end_ratio: float,
-    radius: float,
-    end_on_scale: float,
-) -> np.ndarray:
-    """(P,) the blob point's place on the hand's axis, in units of wrist -> TCP.
+@dataclass(frozen=True)
+class HandPoint:
+    """Where on a hand's axis its blob is measured (in units of wrist -> TCP).
 
     ``blob_ratio`` is the middle of the hand, ``end_ratio`` its fingertip
-    sphere's centre; between them by :func:`end_on_weight` (``end_on_scale``
-    <= 0: always the middle).
+    sphere's centre, ``radius`` the hand's; between the two by
+    :func:`end_on_weight` with ``end_on_scale`` (<= 0: always the middle).
     """
-    if end_on_scale <= 0:
-        return np.full(np.shape(wrist)[:-1], float(blob_ratio))
-    tip = wrist + end_ratio * (tcp - wrist)
-    w = end_on_weight(wrist, tip, radius, end_on_scale)
-    return (1.0 - w) * blob_ratio + w * end_ratio
 
+    blob_ratio: float
+    end_ratio: float
+    radius: float
+    end_on_scale: float
 
-def hand_blob_point(
-    wrist: np.ndarray,
-    tcp: np.ndarray,
-    blob_ratio: float,
-    end_ratio: float,
-    radius: float,
-    end_on_scale: float,
-) -> np.ndarray:
-    """(P, 3) where stereo measures the hand's skin blob (camera frame, centre at 0)."""
-    t = hand_blob_distance(wrist, tcp, blob_ratio, end_ratio, radius, end_on_scale)
-    return wrist + t[..., None] * (tcp - wrist)
+    def distance(self, wrist: np.ndarray, tcp: np.ndarray) -> np.ndarray:
+        """(P,) the blob point's place on the axis of hands (P, 3) (camera frame)."""
+        if self.end_on_scale <= 0:
+            return np.full(np.shape(wrist)[:-1], float(self.blob_ratio))
+        tip = wrist + self.end_ratio * (tcp - wrist)
+        w = end_on_weight(wrist, tip, self.radius, self.end_on_scale)
+        return (1.0 - w) * self.blob_ratio + w * self.end_ratio
+
+    def point(self, wrist: np.ndarray, tcp: np.ndarray) -> np.ndarray:
+        """(P, 3) where stereo measures the hands' skin blobs (camera frame, centre at 0)."""
+        return wrist + self.distance(wrist, tcp)[..., None] * (tcp - wrist)

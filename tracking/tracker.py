@@ -42,7 +42,7 @@ from bimimic.tracking.contour import (
 from bimimic.tracking.depth_layers import nearer_layer
 from bimimic.tracking.fusion import arm_from_hand, reference_swivel
 from bimimic.tracking.gradient import gradient_image
-from bimimic.tracking.hand_point import hand_blob_distance, hand_blob_point
+from bimimic.tracking.hand_point import HandPoint
 from bimimic.tracking.likelihood import (
     distance_term,
     nearest_on_segment,
@@ -240,6 +240,10 @@ class BodyTracker:
         #: the hand's axis ends at its fingertip sphere: wrist + this x (TCP - wrist)
         self.hand_end_ratio = (L["hand"] - L["hand_radius"]) / L["tcp"]
         self.hand_radius = L["hand_radius"]
+        lo = self.opts.likelihood
+        self.hand_point = HandPoint(
+            lo.hand_blob_ratio, self.hand_end_ratio, self.hand_radius, lo.end_on_scale
+        )
         self.head_blob_offset = np.array(
             [0.0, 0.0, -self.opts.identity.head_blob_drop_h * body.height_m]
         )
@@ -310,14 +314,7 @@ class BodyTracker:
             if c is not None and lo.hand_surface_radii:
                 c = c + lo.hand_surface_radii * self.hand_radius * c / np.linalg.norm(c)
             if lo.hand_blob_ratio != 1.0 or lo.end_on_scale > 0:
-                f = hand_blob_point(
-                    pts[f"{arm}_wrist"],
-                    f,
-                    lo.hand_blob_ratio,
-                    self.hand_end_ratio,
-                    self.hand_radius,
-                    lo.end_on_scale,
-                )
+                f = self.hand_point.point(pts[f"{arm}_wrist"], f)
             if c is not None and lo.hand_axis:
                 wrist = pts[f"{arm}_wrist"]
                 f = nearest_on_segment(wrist, wrist + self.hand_end_ratio * (f - wrist), c)
@@ -1079,16 +1076,8 @@ class BodyTracker:
 
     def _blob_ratio(self, arm: str) -> float:
         """Where the last estimate's hand point lies on the hand's axis (wrist -> TCP units)."""
-        lo = self.opts.likelihood
         p = self._est_points
-        t = hand_blob_distance(
-            p[f"{arm}_wrist"][None],
-            p[f"{arm}_hand"][None],
-            lo.hand_blob_ratio,
-            self.hand_end_ratio,
-            self.hand_radius,
-            lo.end_on_scale,
-        )
+        t = self.hand_point.distance(p[f"{arm}_wrist"][None], p[f"{arm}_hand"][None])
         return float(t[0])
 
     def _fuse_torso(self, head: np.ndarray, fraction: float) -> None:
