@@ -229,7 +229,7 @@ class IdentityTracker:
                 if name in model and name != "head":
                     p = (1 - o.model_weight) * p + o.model_weight * model[name]
                 pred[name] = p
-                gate[name] = o.gate_m * min(1.5, 1.0 + 0.1 * self.tracks[name].missed)
+                gate[name] = o.gate_m * min(o.gate_growth_max, 1.0 + 0.1 * self.tracks[name].missed)
             elif acquire and name in acquire:
                 pred[name], gate[name] = acquire[name][0], acquire[name][1]
         names = [n for n in ENTITIES if n in pred]

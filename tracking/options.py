@@ -65,6 +65,8 @@ class IdentityOptions:
     """Constant-velocity Kalman filters that keep head / hand identities."""
 
     gate_m: float = 0.25  # a point further than this from the prediction is not that entity
+    #: the gate of an unseen track grows by 10 % per frame up to this factor
+    gate_growth_max: float = 1.5
     #: the assignment may leave an entity unmatched (at the cost of its gate)
     #: rather than give it the other hand's point so that all are matched
     unmatched_option: bool = True
