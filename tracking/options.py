@@ -171,7 +171,7 @@ class LikelihoodOptions:
     #: a hand pointing at the camera is measured at its fingertip end: the blob
     #: point moves there by exp(-(l / (end_on_scale r))^2), l the hand's axis
     #: length across the ray, r its radius (tracking.hand_point; 0 = off)
-    end_on_scale: float = 0.5
+    end_on_scale: float = 0.35
     use_gradient: bool = True
     use_distance: bool = True
     #: skin-region cue (tracking.region): each hand's TCP and fingertip end
