@@ -530,11 +530,11 @@ class BodyTracker:
 
         For each tracked hand that the model expects near the head (2.5 head
         radii) or the neck (1.5) in the left image and at least a head radius
-        + 5 cm nearer the cameras, the skin
-        round its predicted image position is swept over the hand's possible
-        depths (``tracking.depth_layers.nearer_layer``); both hands in one
-        look-up box are swept once and the pixels split between them.  None
-        where none is found.
+        + 5 cm nearer the cameras, the skin round its predicted image position
+        is swept over the hand's possible depths
+        (``tracking.depth_layers.nearer_layer``); both hands in one look-up
+        box are swept once and the pixels split between them.  None where
+        none is found.
         """
         L = self.body.lengths
         f = float(self.track_rig.left.K[0, 0])
