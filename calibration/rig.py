@@ -326,6 +326,16 @@ def _rays(camera: Camera, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return camera.center, d
 
 
+def pixel_shift(rig: StereoRig, uv: np.ndarray, depths: np.ndarray) -> np.ndarray:
+    """(D, 2) where the right camera sees left pixel uv (2,) at left-camera depths z (D,), minus uv."""
+    uv = np.asarray(uv, np.float64).reshape(2)
+    z = np.atleast_1d(np.asarray(depths, np.float64))
+    x, y = undistort_points(rig.left, uv[None])[0]
+    X_left = np.column_stack([x * z, y * z, z])
+    X = (X_left - rig.left.t) @ rig.left.R  # R^T (x - t): the world frame
+    return project(rig.right, X) - uv[None]
+
+
 def triangulate(
     rig: StereoRig,
     uv_left: np.ndarray,

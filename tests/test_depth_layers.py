@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from bimimic.calibration.rig import Camera, StereoRig, default_rig, project, triangulate
-from bimimic.tracking.depth_layers import local_ncc, nearer_layer
+from bimimic.tracking.depth_layers import local_ncc, nearer_layer, sweep_ncc, sweep_ncc_direct
 
 F, B = 530.0, 0.11  # focal length (px) and baseline (m), the ARMAR-III head's
 W, H = 320, 240
@@ -94,39 +94,38 @@ def test_a_flat_patch_or_a_box_off_the_image_finds_nothing():
 @pytest.mark.parametrize("z_hand", [1.6, 1.9])
 def test_the_depth_holds_on_the_real_head_with_its_distortion(z_hand):
     """ARMAR-III's calibration (distortion, a few px off row-aligned): depth within 5 cm."""
-    import cv2
-
-    from bimimic.calibration.rig import undistort_points
+    from bimimic.datasets.stereo_planes import textured_planes
 
     rig = default_rig().in_left_frame()
-    rng = np.random.default_rng(4)
     z_face = 2.2
     box = (300, 200, 350, 250)
-    centre = np.array([[324.5, 224.5]])
-    xy = undistort_points(rig.left, centre)[0]
-
-    def shift(z):  # where the right camera sees the left pixel ``centre`` at depth z
-        return project(rig.right, np.array([[xy[0] * z, xy[1] * z, z]]))[0] - centre[0]
-
-    def moved(img, s):
-        M = np.float32([[1, 0, s[0]], [0, 1, s[1]]])
-        return cv2.warpAffine(img, M, (640, 480), flags=cv2.INTER_LINEAR)
-
-    tex = [
-        cv2.GaussianBlur(rng.uniform(0, 255, (480, 640)).astype(np.float32), (0, 0), 1.2)
-        for _ in range(2)
-    ]
-    inside = np.zeros((480, 640), np.float32)
-    inside[box[1] : box[3], box[0] : box[2]] = 1
-    left = np.where(inside > 0, tex[1], tex[0])
-    s_face, s_hand = shift(z_face), shift(z_hand)
-    right = np.where(moved(inside, s_hand) > 0.5, moved(tex[1], s_hand), moved(tex[0], s_face))
+    greys = textured_planes(rig, box, z_face, z_hand, np.random.default_rng(4))
     skin = np.full((480, 640), 255, np.uint8)
     look = (box[0] - 30, box[1] - 30, box[2] + 30, box[3] + 30)
-    greys = (left.astype(np.uint8), right.astype(np.uint8))
     found = nearer_layer(rig, greys, skin, look, (z_hand - 0.2, z_face - 0.15), z_face)
     assert found is not None
     assert abs(found[0][2] - z_hand) < 0.05
+
+
+def test_the_shared_statistics_sweep_equals_the_direct_one():
+    """sweep_ncc (the right image's statistics once) against local_ncc per shift."""
+    rng = np.random.default_rng(5)
+    import cv2
+
+    L, R = (
+        cv2.GaussianBlur(rng.uniform(0, 255, (120, 160)).astype(np.float32), (0, 0), 1.2).astype(
+            np.uint8
+        )
+        for _ in range(2)
+    )
+    shifts = np.array([[-9, 1], [-6, 0], [-3, 0], [0, -1], [2, 2]])
+    box, w = (40, 30, 110, 90), 7
+    fast = sweep_ncc(L, R, box, shifts, w)
+    direct = sweep_ncc_direct(L, R, box, shifts, w)
+    assert fast.shape == direct.shape == (5, 60, 70)
+    inner = (slice(None), slice(w // 2, -(w // 2)), slice(w // 2, -(w // 2)))
+    np.testing.assert_allclose(fast[inner], direct[inner], atol=2e-4)
+    assert sweep_ncc(L, R, (0, 0, 50, 50), shifts, w) is None  # a shift leaves the image
 
 
 def test_a_rendered_hand_in_front_of_the_neck_keeps_its_point(tmp_path):

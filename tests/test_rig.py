@@ -15,6 +15,7 @@ from bimimic.calibration.rig import (
     epipolar_distance,
     fundamental_matrix,
     in_image,
+    pixel_shift,
     project,
     project_stereo,
     triangulate,
@@ -91,6 +92,20 @@ def test_triangulate_recovers_points(rig_fn, method) -> None:
     X = _visible_points(rig, 300, np.random.default_rng(3))
     uL, uR = project_stereo(rig, X)
     np.testing.assert_allclose(triangulate(rig, uL, uR, method=method), X, atol=1e-6)
+
+
+@pytest.mark.parametrize("rig_fn", [default_rig, armar_wide_rig])
+def test_pixel_shift_lands_where_triangulation_finds_the_depth(rig_fn) -> None:
+    """The right pixel of a left pixel at depth z: triangulating the pair gives back depth z,
+    in the rig's own (pattern) world frame and in the left camera's frame."""
+    for rig in (rig_fn(), rig_fn().in_left_frame()):
+        uv = np.array([250.0, 300.0])
+        z = np.array([1.2, 2.0, 3.5])
+        shift = pixel_shift(rig, uv, z)
+        X = triangulate(rig, np.tile(uv, (3, 1)), uv + shift)
+        depth = (X @ rig.left.R.T + rig.left.t)[:, 2]
+        np.testing.assert_allclose(depth, z, rtol=1e-6)
+        assert np.all(shift[:, 0] < 0) and np.all(np.diff(shift[:, 0]) > 0)  # nearer: larger
 
 
 def test_triangulate_noise_and_nan() -> None:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from bimimic.calibration.rig import StereoRig, project, triangulate, undistort_points
+from bimimic.calibration.rig import StereoRig, pixel_shift, triangulate
 
 
 def local_ncc(a: np.ndarray, b: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
@@ -30,15 +30,87 @@ def local_ncc(a: np.ndarray, b: np.ndarray, window: int) -> tuple[np.ndarray, np
     return cov / (sa * np.sqrt(np.maximum(vb, 0.0)) + 1e-3), sa
 
 
-def _shift_at(rig: StereoRig, uv: np.ndarray, depth: np.ndarray) -> np.ndarray:
-    """(D, 2) right-minus-left pixel shift of left pixel uv (2,) seen at depths (D,)."""
-    xy = undistort_points(rig.left, uv[None])[0]
-    X = np.column_stack(
-        [np.full(len(depth), xy[0]), np.full(len(depth), xy[1]), np.ones(len(depth))]
+def _shifted_inside(shape: tuple[int, ...], box: tuple[int, int, int, int], shifts) -> bool:
+    """Whether the box (x0, y0, x1, y1) moved by every shift (D, 2) stays inside the image."""
+    x0, y0, x1, y1 = box
+    (lu, lv), (hu, hv) = shifts.min(axis=0), shifts.max(axis=0)
+    return x0 + lu >= 0 and y0 + lv >= 0 and x1 + hu <= shape[1] and y1 + hv <= shape[0]
+
+
+def sweep_ncc(
+    left: np.ndarray,
+    right: np.ndarray,
+    box: tuple[int, int, int, int],
+    shifts: np.ndarray,
+    window: int,
+) -> np.ndarray | None:
+    """(D, h, w) local NCC of the left box (x0, y0, x1, y1) with the right image at D shifts.
+
+    The right image's region that every shifted box covers gets its local
+    means and variances once, so a shift costs one box filter; it equals
+    :func:`sweep_ncc_direct` away from the box's edge (there the windows see
+    real neighbours in the right image, the mirrored edge in the left).
+    None where a shifted box leaves the right image.
+    """
+    if not _shifted_inside(right.shape, box, shifts):
+        return None
+    x0, y0, x1, y1 = box
+    lo, hi = shifts.min(axis=0), shifts.max(axis=0)
+    k = (window, window)
+    a = left[y0:y1, x0:x1].astype(np.float32)
+    ma = cv2.boxFilter(a, -1, k)
+    sa = np.sqrt(np.maximum(cv2.boxFilter(a * a, -1, k) - ma * ma, 0.0))
+    b = right[y0 + lo[1] : y1 + hi[1], x0 + lo[0] : x1 + hi[0]].astype(np.float32)
+    mb = cv2.boxFilter(b, -1, k)
+    sb = np.sqrt(np.maximum(cv2.boxFilter(b * b, -1, k) - mb * mb, 0.0))
+    h, w = y1 - y0, x1 - x0
+    out = np.empty((len(shifts), h, w), np.float32)
+    for j, (du, dv) in enumerate(shifts - lo):
+        r = slice(dv, dv + h), slice(du, du + w)
+        out[j] = (cv2.boxFilter(a * b[r], -1, k) - ma * mb[r]) / (sa * sb[r] + 1e-3)
+    return out
+
+
+def sweep_ncc_direct(
+    left: np.ndarray,
+    right: np.ndarray,
+    box: tuple[int, int, int, int],
+    shifts: np.ndarray,
+    window: int,
+) -> np.ndarray | None:
+    """:func:`sweep_ncc` the direct way: :func:`local_ncc` on each shifted patch (the reference)."""
+    if not _shifted_inside(right.shape, box, shifts):
+        return None
+    x0, y0, x1, y1 = box
+    a = left[y0:y1, x0:x1].astype(np.float32)
+    return np.stack(
+        [
+            local_ncc(a, right[y0 + dv : y1 + dv, x0 + du : x1 + du].astype(np.float32), window)[0]
+            for du, dv in shifts
+        ]
     )
-    X = X * depth[:, None]
-    # the rig is in the left camera's frame (R = I, t = 0)
-    return project(rig.right, X) - uv[None]
+
+
+def sweep_shifts(
+    rig: StereoRig,
+    uv: np.ndarray,
+    depths: tuple[float, float],
+    far_depth: float,
+    min_gap_px: float = 2.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Integer right-minus-left shifts of left pixel uv to score: (3, 2) and (D, 2).
+
+    The first are the face's (its depth, +-1 px along the rows), the second
+    one per pixel of disparity between the hand's ``depths`` (near, far),
+    those within ``min_gap_px`` of the face's left out.
+    """
+    ends = pixel_shift(rig, uv, np.array([depths[0], depths[1]]))
+    face = pixel_shift(rig, uv, np.array([far_depth]))[0]
+    n = int(np.ceil(abs(ends[0, 0] - ends[1, 0]))) + 1
+    shifts = np.round(ends[0][None] + np.linspace(0.0, 1.0, n)[:, None] * (ends[1] - ends[0])[None])
+    shifts = np.unique(shifts.astype(int), axis=0)
+    shifts = shifts[np.linalg.norm(shifts - face[None], axis=1) >= min_gap_px]
+    return np.round(face).astype(int)[None] + np.array([[-1, 0], [0, 0], [1, 0]]), shifts
 
 
 def nearer_layer(
@@ -81,47 +153,19 @@ def nearer_layer(
     if x1 - x0 < 2 * window or y1 - y0 < 2 * window:
         return nothing
     centre = np.array([(x0 + x1 - 1) / 2.0, (y0 + y1 - 1) / 2.0])
-    ends = _shift_at(rig, centre, np.array([depths[0], depths[1]]))
-    face = _shift_at(rig, centre, np.array([far_depth]))[0]
-    # one hypothesis per pixel of disparity between the hand's nearest and farthest depth
-    n = int(np.ceil(abs(ends[0, 0] - ends[1, 0]))) + 1
-    shifts = np.round(ends[0][None] + np.linspace(0.0, 1.0, n)[:, None] * (ends[1] - ends[0])[None])
-    shifts = np.unique(shifts.astype(int), axis=0)
-    shifts = shifts[np.linalg.norm(shifts - face[None], axis=1) >= min_gap_px]
-    face_i = np.round(face).astype(int)
+    face, shifts = sweep_shifts(rig, centre, depths, far_depth, min_gap_px)
     if not len(shifts):
         return nothing
-    hyps = np.concatenate([face_i[None] + [[-1, 0], [0, 0], [1, 0]], shifts])
-    # the right image's region that every shifted box covers, with its local
-    # means and variances computed once; each hypothesis then costs one box filter
-    lo, hi = hyps.min(axis=0), hyps.max(axis=0)
-    X0, Y0 = x0 + lo[0], y0 + lo[1]
-    X1, Y1 = x1 + hi[0], y1 + hi[1]
-    if X0 < 0 or Y0 < 0 or X1 > W or Y1 > H:
+    scores = sweep_ncc(L, R, (x0, y0, x1, y1), np.concatenate([face, shifts]), window)
+    if scores is None:
         return nothing
-    k = (window, window)
-    a = L[y0:y1, x0:x1].astype(np.float32)
-    ma = cv2.boxFilter(a, -1, k)
-    sa = np.sqrt(np.maximum(cv2.boxFilter(a * a, -1, k) - ma * ma, 0.0))
-    b = R[Y0:Y1, X0:X1].astype(np.float32)
-    mb = cv2.boxFilter(b, -1, k)
-    sb = np.sqrt(np.maximum(cv2.boxFilter(b * b, -1, k) - mb * mb, 0.0))
-    h, w = y1 - y0, x1 - x0
-
-    def ncc(s: np.ndarray) -> np.ndarray:
-        r = slice(s[1] - lo[1], s[1] - lo[1] + h), slice(s[0] - lo[0], s[0] - lo[0] + w)
-        cov = cv2.boxFilter(a * b[r], -1, k) - ma * mb[r]
-        return cov / (sa * sb[r] + 1e-3)
-
-    if not len(shifts):
-        return nothing
-    near_face = [ncc(v) for v in hyps[:3]]
-    stack = np.stack([ncc(v) for v in shifts])  # (D, h, w)
-    at_face = np.max(near_face, axis=0)
+    at_face = scores[:3].max(axis=0)
+    stack = scores[3:]  # (D, h, w)
     best = stack.max(axis=0)
+    a = L[y0:y1, x0:x1].astype(np.float32)
     # texture across the epipolar lines: rows of stripes match at every shift
     gx = np.abs(cv2.Sobel(a, cv2.CV_32F, 1, 0, ksize=3, scale=0.125))
-    texture = cv2.boxFilter(gx, -1, k)
+    texture = cv2.boxFilter(gx, -1, (window, window))
     skin = cv2.dilate(mask[y0:y1, x0:x1], np.ones((5, 5), np.uint8)) > 0
     sel = skin & (texture >= min_texture) & (best >= min_ncc) & (best >= at_face + margin)
     # the windows that reach past the look-up box see its edge mirrored in the

@@ -480,6 +480,12 @@ class BodyTracker:
         out[bg] = 0
         return out
 
+    def _predicted_face(self, pred) -> tuple[np.ndarray, np.ndarray, float] | None:
+        """The predicted head (3,), its left-image centre and radius (px); None behind."""
+        head = pred["head"][0]
+        disc = self._image_disc(self.views[0], head, self.body.lengths["head_radius"])
+        return None if disc is None else (head, disc[0], disc[1])
+
     def _hand_pairs_off_head(self, masks, greys, pred, window) -> StereoBlobs | None:
         """Hand blob pairs with the model's head and neck cut out of the skin masks.
 
@@ -492,14 +498,16 @@ class BodyTracker:
         """
         L = self.body.lengths
         f = float(self.track_rig.left.K[0, 0])
-        head = pred["head"][0]
-        r_head = L["head_radius"] * f / max(float(head[2]), 0.1)
+        face = self._predicted_face(pred)
+        if face is None:
+            return None
+        head, uv_head, r_head = face
         uv = {
             n: project_points(self.views[0], pred[n][:, None, :])[0, 0]
-            for n in ("head", "left_hand", "right_hand")
+            for n in ("left_hand", "right_hand")
         }
         near = [
-            np.linalg.norm(uv[f"{a}_hand"] - uv["head"]) < 2.5 * r_head
+            np.linalg.norm(uv[f"{a}_hand"] - uv_head) < 2.5 * r_head
             for a in ARMS
             if np.isfinite(uv[f"{a}_hand"]).all()
         ]
@@ -538,12 +546,11 @@ class BodyTracker:
         """
         L = self.body.lengths
         f = float(self.track_rig.left.K[0, 0])
-        head = pred["head"][0]
-        if not np.isfinite(head).all():
+        face = self._predicted_face(pred)
+        if face is None:
             return None
+        head, uv_head, r_head = face
         z_head = float(head[2])
-        r_head = L["head_radius"] * f / max(z_head, 0.1)
-        uv_head = project_points(self.views[0], head[None, None, :])[0, 0]
         uv_neck = project_points(self.views[0], pred["neck"][:, None, :])[0, 0]
         far = z_head - L["head_radius"]
         looks = {}  # arm -> (image position, look-up half size, predicted depth)
@@ -928,8 +935,8 @@ class BodyTracker:
             if io.split_head:
                 split = self._hand_pairs_off_head(masks, self._greys, pred, window)
                 if split is not None and layer is not None and io.face_layer == "replace":
-                    far = np.linalg.norm(split.points[:, None] - layer.points[None], axis=2)
-                    split = split.subset(far.min(axis=1) > io.split_near_m)
+                    apart = np.linalg.norm(split.points[:, None] - layer.points[None], axis=2)
+                    split = split.subset(apart.min(axis=1) > io.split_near_m)
                 pieces.append((split, False, io.face_piece_depth_noise_m))
             if layer is not None:
                 pieces.append((layer, False, io.depth_noise_m))
