@@ -400,3 +400,41 @@ def test_torso_prior_is_the_gaussian_around_the_anchor(rec_folder: Path) -> None
     np.testing.assert_allclose(got - got[0], ref - ref[0], rtol=1e-9, atol=1e-9)
     tr._anchor_n = 10  # before torso_prior_after_s the anchor still settles: no prior
     np.testing.assert_array_equal(tr._torso_prior(states), 0.0)
+
+
+def test_hidden_head_with_hands_in_view_does_not_restart(rec_folder: Path) -> None:
+    """The face and neck painted over from frame 8 on (as when both forearms are raised
+    in front of it): while the hands are tracked the filter carries on; with the old rule
+    (the head's absence alone restarts it) it starts again from the blobs left."""
+    from bimimic.calibration.rig import project
+    from bimimic.capture.recording import open_recording
+
+    rec = open_recording(rec_folder)
+    gt, _ = truth(rec_folder)
+
+    def hide(i, left, right):
+        if i >= 8:
+            for img, cam in ((left, rec.rig.left), (right, rec.rig.right)):
+                u, v = np.round(project(cam, gt.points["head"][i][None])[0]).astype(int)
+                img[max(0, v - 60) : v + 75, max(0, u - 45) : u + 45] = 128
+        return left, right
+
+    def run(needs_hands_lost: bool):
+        fo = FilterOptions(
+            particles=150, layers=1, reinit_after=10, reinit_needs_hands_lost=needs_hands_lost
+        )
+        out = track_recording(_EditedRecording(rec, hide), TrackerOptions(filter=fo), seed=0)
+        return out, _hand_errors(out, rec_folder)
+
+    out, e = run(True)
+    assert np.isnan(out.observed["head"][12:, 0]).all()  # the head is really gone
+    for arm in ("left", "right"):
+        assert out.demo.arm(arm).valid[20:].all()
+        assert np.nanmean(e[arm][20:]) < 0.06
+    head_err = np.linalg.norm(out.positions.points["head"] - gt.points["head"][:40], axis=1)
+    assert np.nanmax(head_err[8:]) < 0.05  # measured 0.01 m
+    # control, the old rule: it restarts at frame ~19 and takes a hand for the head
+    old, e_old = run(False)
+    head_old = np.linalg.norm(old.positions.points["head"] - gt.points["head"][:40], axis=1)
+    assert np.nanmedian(head_old[22:]) > 0.2  # measured 0.22-0.50 m
+    assert np.nanmean(e_old["left"][20:]) > 0.3  # measured 0.47-0.74 m, then lost

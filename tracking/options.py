@@ -220,6 +220,10 @@ class FilterOptions:
     lost_gradient: float = 0.25
     #: frames without the head (or without any blob) after which the filter re-initialises
     reinit_after: int = 45
+    #: the head's absence alone restarts the filter only while no hand was seen
+    #: either for ``reinit_after`` / 3 frames: arms raised in front of the face
+    #: hide the head for seconds while the hands are tracked (False: it always does)
+    reinit_needs_hands_lost: bool = True
     #: resample each arm by its own likelihood term (partitioned sampling)
     partitioned: bool = True
     #: the torso anchor: an exponential average of the estimated torso (position,

@@ -829,9 +829,11 @@ class BodyTracker:
                     f"the calibration says {cam.size[0]}x{cam.size[1]}"
                 )
         fo = self.opts.filter
-        if self.pf is not None and (
-            self.missing_head > fo.reinit_after or self._lost > fo.reinit_after
-        ):
+        hands_gone = min(self.missing_hand.values()) > fo.reinit_after // 3
+        head_gone = self.missing_head > fo.reinit_after and (
+            hands_gone or not fo.reinit_needs_hands_lost
+        )
+        if self.pf is not None and (head_gone or self._lost > fo.reinit_after):
             # the head (or everything) was gone too long: start again from the blobs
             self.pf = None
             self._anchor, self._anchor_n = None, 0
