@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from bimimic.calibration.rig import Camera, StereoRig, project
+from bimimic.calibration.rig import StereoRig, project
 from bimimic.datasets.render import Capsule, Scene, Solid
 from bimimic.datasets.tasks import ObjectTrack
 
@@ -146,12 +146,9 @@ def paste_skin_distractors(
     camera's frame at a depth in ``depth_range_m``, so the stereo matching of
     skin blobs sees it as a real object behind the person.
     """
-    left, right = (bg.copy() for bg in backgrounds)
-    cams: tuple[Camera, Camera] = (rig.left, rig.right)
     w, h = rig.left.size
     fx = rig.left.K[0, 0]
     info = []
-    to_world_R, to_world_t = rig.left.R.T, -rig.left.R.T @ rig.left.t
     for _ in range(count):
         z = rng.uniform(*depth_range_m)
         sw, sh = rng.uniform(0.15, 0.45), rng.uniform(0.12, 0.35)
@@ -160,26 +157,45 @@ def paste_skin_distractors(
         v = rng.uniform(0.1, 0.9) * h
         cx = (u - rig.left.K[0, 2]) / fx * z
         cy = (v - rig.left.K[1, 2]) / rig.left.K[1, 1] * z
-        corners_cam = np.array(
-            [
-                [cx - sw / 2, cy - sh / 2, z],
-                [cx + sw / 2, cy - sh / 2, z],
-                [cx + sw / 2, cy + sh / 2, z],
-                [cx - sw / 2, cy + sh / 2, z],
-            ]
-        )
-        world = corners_cam @ to_world_R.T + to_world_t
         kind = "wood" if rng.random() < 0.5 else "cardboard"
-        tex = _texture(rng, (128, 96), kind)
-        src = np.array([[0, 0], [127, 0], [127, 95], [0, 95]], np.float32)
-        for img, cam in zip((left, right), cams, strict=True):
-            dst = project(cam, world).astype(np.float32)
-            H = cv2.getPerspectiveTransform(src, dst)
-            warped = cv2.warpPerspective(tex, H, cam.size, flags=cv2.INTER_LINEAR)
-            mask = cv2.warpPerspective(np.full((96, 128), 255, np.uint8), H, cam.size)
-            np.copyto(img, warped, where=(mask > 127)[..., None])
+        backgrounds = paste_skin_rectangle(
+            backgrounds, rig, np.array([cx, cy, z]), (sw, sh), kind, rng
+        )
         info.append({"kind": kind, "depth_m": round(float(z), 3), "width_m": round(float(sw), 3)})
-    return (left, right), info
+    return backgrounds, info
+
+
+def paste_skin_rectangle(
+    backgrounds: tuple[np.ndarray, np.ndarray],
+    rig: StereoRig,
+    centre: np.ndarray,
+    size_m: tuple[float, float],
+    kind: str,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Both backgrounds with a fronto-parallel skin-hued rectangle (``kind`` "wood" or
+    "cardboard", ``size_m`` (width, height)) centred at ``centre`` in the left camera's frame."""
+    left, right = (bg.copy() for bg in backgrounds)
+    to_world_R, to_world_t = rig.left.R.T, -rig.left.R.T @ rig.left.t
+    (cx, cy, z), (sw, sh) = centre, size_m
+    corners_cam = np.array(
+        [
+            [cx - sw / 2, cy - sh / 2, z],
+            [cx + sw / 2, cy - sh / 2, z],
+            [cx + sw / 2, cy + sh / 2, z],
+            [cx - sw / 2, cy + sh / 2, z],
+        ]
+    )
+    world = corners_cam @ to_world_R.T + to_world_t
+    tex = _texture(rng, (128, 96), kind)
+    src = np.array([[0, 0], [127, 0], [127, 95], [0, 95]], np.float32)
+    for img, cam in zip((left, right), (rig.left, rig.right), strict=True):
+        dst = project(cam, world).astype(np.float32)
+        H = cv2.getPerspectiveTransform(src, dst)
+        warped = cv2.warpPerspective(tex, H, cam.size, flags=cv2.INTER_LINEAR)
+        mask = cv2.warpPerspective(np.full((96, 128), 255, np.uint8), H, cam.size)
+        np.copyto(img, warped, where=(mask > 127)[..., None])
+    return left, right
 
 
 def table_faces(

@@ -384,14 +384,17 @@ def _scaled(bgs: tuple[np.ndarray, np.ndarray], rig: StereoRig) -> tuple[np.ndar
     )
 
 
-def render_frames(demo: SynthDemo) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+def render_frames(
+    demo: SynthDemo, renderer: StereoRenderer | None = None
+) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
     """(frame index, left BGR, right BGR) for every frame of the demonstration.
 
     The renderer (background, distractors, table, noise tables) is built on the
     call, not on the first frame, so :func:`recording_meta` called right after
-    already records the distractors.
+    already records the distractors; ``renderer``: one from :func:`make_renderer`,
+    e.g. with more pasted into its backgrounds.
     """
-    renderer = make_renderer(demo)
+    renderer = renderer if renderer is not None else make_renderer(demo)
     builder = SceneBuilder(demo)
 
     def frames() -> Iterator[tuple[int, np.ndarray, np.ndarray]]:

@@ -13,18 +13,28 @@ import numpy as np
 
 
 def make_recording(
-    folder: Path, task: str = "pouring", seed: int = 0, frames: int = 30, start: int = 0, **opts
+    folder: Path,
+    task: str = "pouring",
+    seed: int = 0,
+    frames: int = 30,
+    start: int = 0,
+    box_behind: str | None = None,
+    **opts,
 ) -> Path:
     """Write frames ``start .. start+frames-1`` of a natural-speed synthetic demonstration.
 
     The task keeps its natural duration (hands move at most ~2.5 cm per
     frame at 30 Hz); only the first frames are rendered, to keep tests fast.
-    The ground-truth files hold the same frames.
+    The ground-truth files hold the same frames.  ``box_behind`` ("left" or
+    "right"): a skin-coloured wooden board (45 x 35 cm) stands 0.8 m behind
+    that hand's first position, so the hand is seen in front of it.
     """
     from bimimic.capture.writer import RecordingWriter
+    from bimimic.datasets.scene import paste_skin_rectangle
     from bimimic.datasets.synth import (
         SynthOptions,
         make_demo,
+        make_renderer,
         recording_meta,
         render_frames,
         write_ground_truth,
@@ -32,7 +42,21 @@ def make_recording(
 
     o = SynthOptions(codec="FFV1", hard=opts.pop("hard", False), **opts)
     demo = make_demo(task, seed, 1, o)
-    frames_it = render_frames(demo)
+    renderer = None
+    if box_behind is not None:
+        renderer = make_renderer(demo)
+        cam = demo.rig.left
+        hand = cam.R @ demo.world_point(f"{box_behind}_hand")[start] + cam.t
+        centre = hand * (hand[2] + 0.8) / hand[2]  # on the hand's viewing ray
+        renderer.backgrounds = paste_skin_rectangle(
+            renderer.backgrounds,
+            demo.rig,
+            centre,
+            (0.45, 0.35),
+            "wood",
+            np.random.default_rng(seed),
+        )
+    frames_it = render_frames(demo, renderer)
     meta = recording_meta(demo)
     with RecordingWriter(folder, demo.rig, o.fps, o.codec, meta) as writer:
         for i, left, right in frames_it:

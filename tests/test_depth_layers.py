@@ -156,3 +156,42 @@ def test_a_rendered_hand_in_front_of_the_neck_keeps_its_point(tmp_path):
     assert good["off"] <= 3  # the scene does what it should: the cut-out pieces are cm off
     assert np.nanmean(err["replace"]) < 0.04
     assert np.nanmean(err["replace"]) < 0.7 * np.nanmean(err["off"])
+
+
+@pytest.mark.parametrize("z_box", [2.35, 3.2])
+def test_a_hand_before_a_skin_coloured_box_is_found_with_the_box_own_depth(z_box):
+    """``far_depth=None``: the box's depth is where most of its pixels match; a hand
+    square 0.45 m or more in front of it is found at its depth, on ARMAR-III's rig."""
+    from bimimic.datasets.stereo_planes import textured_planes
+
+    rig = default_rig().in_left_frame()
+    z_hand = 1.9
+    hand = (300, 200, 345, 245)
+    greys = textured_planes(rig, hand, z_box, z_hand, np.random.default_rng(5))
+    skin = np.full((480, 640), 255, np.uint8)
+    region = (hand[0] - 60, hand[1] - 50, hand[2] + 60, hand[3] + 50)  # the box, mostly
+    # the hand may be anywhere from 0.7 m in front of the shoulder to 0.2 m behind it
+    found = nearer_layer(rig, greys, skin, region, (1.3, 2.2), None, min_px=300)
+    assert found is not None
+    X, count = found
+    assert abs(X[2] - z_hand) < 0.05
+    centre = np.array([(hand[0] + hand[2] - 1) / 2, (hand[1] + hand[3] - 1) / 2])
+    # the band of box left of the hand that the hand hides from the right camera
+    # matches nearer too: it widens with the depth gap (measured 1.0 and 5.3 px)
+    assert np.linalg.norm(project(rig.left, X[None])[0] - centre) < 7.0
+    assert count > 0.5 * (hand[2] - hand[0]) * (hand[3] - hand[1])
+
+
+def test_a_skin_coloured_box_just_behind_the_person_is_no_hand():
+    """A box 2.2 m away lies within the hand's depths (1.3-2.3 m): with a fixed far range
+    behind them it is taken for a hand; as its own layer it is not, and no hand is there."""
+    from bimimic.datasets.stereo_planes import textured_planes
+
+    rig = default_rig().in_left_frame()
+    plain = (300, 200, 345, 245)
+    greys = textured_planes(rig, plain, 2.2, 2.2, np.random.default_rng(6))  # one plane
+    skin = np.full((480, 640), 255, np.uint8)
+    region = (plain[0] - 60, plain[1] - 50, plain[2] + 60, plain[3] + 50)
+    wrong = nearer_layer(rig, greys, skin, region, (1.3, 2.3), (2.5, 4.0), min_px=300)
+    assert wrong is not None and abs(wrong[0][2] - 2.2) < 0.05  # the control
+    assert nearer_layer(rig, greys, skin, region, (1.3, 2.3), None, min_px=300) is None

@@ -438,3 +438,23 @@ def test_hidden_head_with_hands_in_view_does_not_restart(rec_folder: Path) -> No
     head_old = np.linalg.norm(old.positions.points["head"] - gt.points["head"][:40], axis=1)
     assert np.nanmedian(head_old[22:]) > 0.2  # measured 0.22-0.50 m
     assert np.nanmean(e_old["left"][20:]) > 0.3  # measured 0.47-0.74 m, then lost
+
+
+def test_a_hand_before_a_skin_coloured_board_is_found_by_its_disparity(tmp_path: Path) -> None:
+    """The right hand starts in front of a skin-coloured wooden board 0.8 m behind it: one
+    blob with it, so static background from the first frame.  The static layer finds it
+    by its disparity; without it the arm is left to chance, then tracks the wrong point."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(tmp_path / "board", frames=40, objects=False, box_behind="right")
+    rec = open_recording(folder)
+
+    def late_error(static_layer: bool) -> float:
+        opts = TrackerOptions.from_dict(
+            {"identity": {"static_layer": static_layer}, "filter": {"particles": 150, "layers": 1}}
+        )
+        out = track_recording(rec, opts, seed=0)
+        return float(np.nanmean(_hand_errors(out, folder)["right"][25:]))
+
+    assert late_error(True) < 0.1  # measured 0.057 m
+    assert late_error(False) > 0.25  # measured 0.48 m

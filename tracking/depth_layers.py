@@ -18,6 +18,9 @@ import numpy as np
 
 from bimimic.calibration.rig import StereoRig, pixel_shift, triangulate
 
+#: with the far layer the box's own (``far_depth=None``), the sweep goes out to this depth (m)
+OWN_LAYER_FAR_M = 4.0
+
 
 def local_ncc(a: np.ndarray, b: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-pixel zero-mean NCC of float32 images a and b over window x window, and a's std."""
@@ -91,26 +94,40 @@ def sweep_ncc_direct(
     )
 
 
+def _shift_line(rig: StereoRig, uv: np.ndarray, depths: tuple[float, float]) -> np.ndarray:
+    """(D, 2) the integer shifts of left pixel uv over depths (near, far), one per px of
+    disparity, in order from near to far."""
+    ends = pixel_shift(rig, uv, np.array([depths[0], depths[1]]))
+    n = int(np.ceil(abs(ends[0, 0] - ends[1, 0]))) + 1
+    shifts = np.round(ends[0][None] + np.linspace(0.0, 1.0, n)[:, None] * (ends[1] - ends[0])[None])
+    _, first = np.unique(shifts.astype(int), axis=0, return_index=True)
+    return shifts[np.sort(first)].astype(int)
+
+
 def sweep_shifts(
     rig: StereoRig,
     uv: np.ndarray,
     depths: tuple[float, float],
-    far_depth: float,
+    far_depth: float | tuple[float, float],
     min_gap_px: float = 2.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Integer right-minus-left shifts of left pixel uv to score: (3, 2) and (D, 2).
+    """Integer right-minus-left shifts of left pixel uv to score: the far layer's (F, 2) and (D, 2).
 
-    The first are the face's (its depth, +-1 px along the rows), the second
-    one per pixel of disparity between the hand's ``depths`` (near, far),
-    those within ``min_gap_px`` of the face's left out.
+    The far layer is the face at one depth (its shift +-1 px along the rows:
+    F = 3) or, for ``far_depth`` (near, far), anything over that range of
+    depths (a skin-coloured box or poster behind the person); the second
+    are one per pixel of disparity between the hand's ``depths`` (near,
+    far), those within ``min_gap_px`` of the far layer's left out.
     """
-    ends = pixel_shift(rig, uv, np.array([depths[0], depths[1]]))
-    face = pixel_shift(rig, uv, np.array([far_depth]))[0]
-    n = int(np.ceil(abs(ends[0, 0] - ends[1, 0]))) + 1
-    shifts = np.round(ends[0][None] + np.linspace(0.0, 1.0, n)[:, None] * (ends[1] - ends[0])[None])
-    shifts = np.unique(shifts.astype(int), axis=0)
-    shifts = shifts[np.linalg.norm(shifts - face[None], axis=1) >= min_gap_px]
-    return np.round(face).astype(int)[None] + np.array([[-1, 0], [0, 0], [1, 0]]), shifts
+    if isinstance(far_depth, tuple):
+        far = _shift_line(rig, uv, far_depth)
+        centres = far.astype(float)
+    else:
+        centres = pixel_shift(rig, uv, np.array([far_depth]))
+        far = np.round(centres[0]).astype(int)[None] + np.array([[-1, 0], [0, 0], [1, 0]])
+    shifts = _shift_line(rig, uv, depths)
+    gap = np.linalg.norm(shifts[:, None] - centres[None], axis=2).min(axis=1)
+    return far, shifts[gap >= min_gap_px]
 
 
 def nearer_layer(
@@ -119,7 +136,7 @@ def nearer_layer(
     mask: np.ndarray,
     box: tuple[int, int, int, int],
     depths: tuple[float, float],
-    far_depth: float,
+    far_depth: float | tuple[float, float] | None,
     window: int = 7,
     min_ncc: float = 0.6,
     margin: float = 0.1,
@@ -128,12 +145,15 @@ def nearer_layer(
     min_gap_px: float = 2.0,
     seeds: np.ndarray | None = None,
 ):
-    """The 3D point (left camera frame) of the skin in ``box`` that lies nearer than the face.
+    """The 3D point (left camera frame) of the skin in ``box`` that lies nearer than the far layer.
 
     ``rig`` is in the left camera's frame; ``greys`` are the raw grey images;
     ``mask`` the left skin mask; ``box`` (x0, y0, x1, y1) the left image
     region to look in; ``depths`` (near, far) the depths the hand may have,
-    ``far_depth`` the face's.  A skin pixel (or one within 2 px of skin: a
+    ``far_depth`` the face's, or a (near, far) range of depths for whatever
+    lies behind (:func:`sweep_shifts`), or None: the depth most of the box's
+    pixels match at, and behind (a skin-coloured box the hand is in front
+    of; :func:`_own_layer_sweep`).  A skin pixel (or one within 2 px of skin: a
     hand's edge against the face is its own) is the hand's where it is
     textured across the rows (mean |d grey / du| >= ``min_texture`` per
     px in the window: horizontal stripes match at every shift), its best NCC over
@@ -153,25 +173,43 @@ def nearer_layer(
     if x1 - x0 < 2 * window or y1 - y0 < 2 * window:
         return nothing
     centre = np.array([(x0 + x1 - 1) / 2.0, (y0 + y1 - 1) / 2.0])
-    face, shifts = sweep_shifts(rig, centre, depths, far_depth, min_gap_px)
-    if not len(shifts):
-        return nothing
-    scores = sweep_ncc(L, R, (x0, y0, x1, y1), np.concatenate([face, shifts]), window)
-    if scores is None:
-        return nothing
-    at_face = scores[:3].max(axis=0)
-    stack = scores[3:]  # (D, h, w)
-    best = stack.max(axis=0)
     a = L[y0:y1, x0:x1].astype(np.float32)
     # texture across the epipolar lines: rows of stripes match at every shift
     gx = np.abs(cv2.Sobel(a, cv2.CV_32F, 1, 0, ksize=3, scale=0.125))
     texture = cv2.boxFilter(gx, -1, (window, window))
-    skin = cv2.dilate(mask[y0:y1, x0:x1], np.ones((5, 5), np.uint8)) > 0
-    sel = skin & (texture >= min_texture) & (best >= min_ncc) & (best >= at_face + margin)
+    usable = cv2.dilate(mask[y0:y1, x0:x1], np.ones((5, 5), np.uint8)) > 0
+    usable &= texture >= min_texture
     # the windows that reach past the look-up box see its edge mirrored in the
     # left image but real neighbours in the right one
-    sel[:pad] = sel[-pad:] = False
-    sel[:, :pad] = sel[:, -pad:] = False
+    usable[:pad] = usable[-pad:] = False
+    usable[:, :pad] = usable[:, -pad:] = False
+    if far_depth is None:
+        found = _own_layer_sweep(
+            rig,
+            (L, R),
+            (x0, y0, x1, y1),
+            centre,
+            depths,
+            usable,
+            window,
+            min_ncc,
+            min_px,
+            min_gap_px,
+        )
+        if found is None:
+            return nothing
+        at_face, stack, shifts = found
+    else:
+        far, shifts = sweep_shifts(rig, centre, depths, far_depth, min_gap_px)
+        if not len(shifts):
+            return nothing
+        scores = sweep_ncc(L, R, (x0, y0, x1, y1), np.concatenate([far, shifts]), window)
+        if scores is None:
+            return nothing
+        at_face = scores[: len(far)].max(axis=0)
+        stack = scores[len(far) :]  # (D, h, w)
+    best = stack.max(axis=0)
+    sel = usable & (best >= min_ncc) & (best >= at_face + margin)
     if seeds is None:
         return _layer_point(rig, sel, stack, shifts, (x0, y0), min_px)
     # two hands in the box: their pixels go to the nearer of two centres that
@@ -195,6 +233,32 @@ def nearer_layer(
         part[ys[lab == j], xs[lab == j]] = True
         out.append(_layer_point(rig, part, stack, shifts, (x0, y0), min_px))
     return out
+
+
+def _own_layer_sweep(rig, greys, box, centre, depths, usable, window, min_ncc, min_px, gap_px):
+    """The far layer as the box's own: (NCC at it and behind, (D, h, w) NCC nearer, shifts).
+
+    One sweep from the hand's nearest depth to ``OWN_LAYER_FAR_M``; the shift
+    where most usable pixels match best is the region's layer (a skin-coloured
+    box, most of the region), and the hand's hypotheses are those at least
+    ``gap_px`` nearer and within the hand's ``depths``.  None where fewer
+    than ``min_px`` pixels match anywhere or nothing is nearer.
+    """
+    line = _shift_line(rig, centre, (depths[0], max(OWN_LAYER_FAR_M, depths[1])))
+    scores = sweep_ncc(*greys, box, line, window)
+    if scores is None:
+        return None
+    ok = usable & (scores.max(axis=0) >= min_ncc)
+    if ok.sum() < min_px:
+        return None
+    m = int(np.argmax(np.bincount(scores.argmax(axis=0)[ok], minlength=len(line))))
+    hand_far = pixel_shift(rig, centre, np.array([depths[1]]))[0]
+    k_far = int(np.argmin(np.linalg.norm(line - hand_far[None], axis=1)))
+    gap = np.linalg.norm(line - line[m][None], axis=1)
+    hand = np.flatnonzero((np.arange(len(line)) < min(m, k_far + 1)) & (gap >= gap_px))
+    if not len(hand):
+        return None
+    return scores[max(m - 1, 0) :].max(axis=0), scores[hand], line[hand]
 
 
 def _layer_point(rig, sel, stack, shifts, origin, min_px):

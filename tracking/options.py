@@ -95,6 +95,10 @@ class IdentityOptions:
     #: face's (tracking.depth_layers); "off", "add" (one more piece) or
     #: "replace" (the face's cut-out pieces are dropped where it finds the hand)
     face_layer: str = "replace"
+    #: a hand in front of skin-coloured background (static skin) is looked for
+    #: by its disparity too, around a tracked hand and, for an arm without a
+    #: hand, in the background skin within its reach (tracking.depth_layers)
+    static_layer: bool = True
     process_noise: float = 2.0  # m/s^2 white acceleration (std)
     measurement_noise_m: float = 0.015  # across the view (x, y of the left camera)
     depth_noise_m: float = 0.03  # along it (z)

@@ -200,6 +200,8 @@ class BodyTracker:
         self.missing_head = 0
         self._lost = 0  # frames in a row without any head or hand
         self._persist: list[np.ndarray | None] = [None, None]  # uint16 runs of skin frames
+        self._static_skin: list[np.ndarray | None] = [None, None]  # skin that was background
+        self._raw_left_mask: np.ndarray | None = None  # this frame's, static skin included
         self.prev_ess = 1.0
         self._anchor: np.ndarray | None = None  # (4,) smoothed torso x, y, z, yaw
         self._anchor_n = 0  # estimates averaged into the anchor
@@ -439,6 +441,8 @@ class BodyTracker:
         for k, img in enumerate((left, right)):
             person = None if self._skin is o.skin else self._skin
             mask = skin_mask(img, o.skin, person, self._face_box(k) if person else None)
+            if k == 0:
+                self._raw_left_mask = mask
             mask = self._remove_static_skin(k, mask)
             blobs.append(find_blobs(mask, o.skin))
             masks.append(mask)
@@ -472,6 +476,15 @@ class BodyTracker:
             np.minimum(c, 65534, out=c)
             c += 1
             c[~skin] = 0  # one frame without skin and the pixel is not background
+        # skin that was background once stays so while it stays skin, whatever
+        # the person's kept skin below says: a hand over a skin-coloured box keeps
+        # it skin, and ``_hands_before_static_skin`` tells the two apart by depth
+        bg_skin = self._static_skin[cam]
+        if bg_skin is None:
+            bg_skin = self._static_skin[cam] = np.zeros(skin.shape, bool)
+        elif skin.any():
+            bg_skin &= skin
+        bg_skin |= skin & (self._persist[cam] >= n)
         if self.pf is None:
             return mask  # not initialised yet: the head and hands are still to be found
         self._keep_person(cam)
@@ -617,6 +630,89 @@ class BodyTracker:
             np.ones(k),
         )
 
+    def _hands_before_static_skin(self, pred) -> tuple[StereoBlobs, list[str]] | None:
+        """Points of hands in front of skin-coloured background, found by their disparity.
+
+        A hand held still in front of a skin-coloured box or poster is part
+        of its blob and, like it, becomes static background; one that moves
+        over it joins it.  The box lies behind the person, so the hand's
+        pixels match the right image at a larger disparity
+        (``tracking.depth_layers.nearer_layer``).  Looked for around a
+        tracked hand with background skin in its look-up box (the far layer:
+        from 25 cm behind the hand to 4 m), and, for an arm without a hand,
+        in each region of background skin within its reach (the far layer:
+        the region's own depth, where most of its pixels match, and behind:
+        a poster just behind the person is within a hand's depths).  Returns the points and the arm each was looked for (None: none).
+        """
+        static = self._static_skin[0]
+        if static is None or self._raw_left_mask is None:
+            return None
+        L = self.body.lengths
+        f = float(self.track_rig.left.K[0, 0])
+        h, w = static.shape
+        reach = self.body.upper_arm + self.body.forearm + self.body.tcp_distance
+        behind = self.opts.identity.max_behind_torso_m
+        looks = []  # (arm, box, hand depths, far depths, min px)
+        for arm in ARMS:
+            track = self.ids.tracks.get(arm)
+            if track is not None:
+                hand = pred[f"{arm}_hand"][0]
+                disc = self._image_disc(self.views[0], hand, 0.6 * L["hand"])
+                if disc is None:
+                    continue
+                (u, v), r = disc
+                box = (int(u - r), int(v - r), int(u + r) + 1, int(v + r) + 1)
+                min_px = max(20, int(0.3 * track.area))
+                x0, y0, x1, y1 = max(box[0], 0), max(box[1], 0), min(box[2], w), min(box[3], h)
+                if x1 <= x0 or y1 <= y0 or static[y0:y1, x0:x1].sum() < min_px:
+                    continue
+                z = float(hand[2])
+                looks.append((arm, box, (max(z - 0.2, 0.3), z + 0.2), (z + 0.25, 4.0), min_px))
+                continue
+            shoulder = pred[f"{arm}_shoulder"][0]
+            disc = self._image_disc(self.views[0], shoulder, reach)
+            if disc is None:
+                continue
+            (u, v), r = disc
+            x0, y0 = max(int(u - r), 0), max(int(v - r), 0)
+            x1, y1 = min(int(u + r) + 1, w), min(int(v + r) + 1, h)
+            if x1 <= x0 or y1 <= y0:
+                continue
+            z = float(shoulder[2])
+            # a hand's area at the shoulder's depth: most of it must be seen nearer
+            min_px = max(20, int(0.3 * L["hand"] * 2 * L["hand_radius"] * (f / z) ** 2))
+            n, _, stats, _ = cv2.connectedComponentsWithStats(
+                static[y0:y1, x0:x1].astype(np.uint8), connectivity=8
+            )
+            for bx, by, bw, bh, area in stats[1:]:
+                if area >= min_px:
+                    box = (x0 + bx, y0 + by, x0 + bx + bw, y0 + by + bh)
+                    depths = (max(z - reach, 0.3), z + behind)
+                    looks.append((arm, box, depths, None, min_px))
+        points, areas, arms = [], [], []
+        for arm, box, depths, far, min_px in looks:
+            found = nearer_layer(
+                self.track_rig, self._greys, self._raw_left_mask, box, depths, far, min_px=min_px
+            )
+            if found is not None:
+                points.append(found[0])
+                areas.append(found[1])
+                arms.append(arm)
+        if not points:
+            return None
+        k = len(points)
+        P, a = np.array(points), np.array(areas, float)
+        blobs = StereoBlobs(
+            P,
+            np.full(k, -1, np.intp),
+            np.full(k, -1, np.intp),
+            a,
+            np.zeros(k),
+            np.sqrt(a / np.pi) * P[:, 2] / f,
+            np.ones(k),
+        )
+        return blobs, arms
+
     def _initial_look(self, bl, br, masks, obs) -> tuple[StereoBlobs, dict[str, int], bool]:
         """Head and hands at (re-)initialisation, and whether the head came from cut masks.
 
@@ -723,6 +819,35 @@ class BodyTracker:
                 acquire[arm] = (c, rad, np.concatenate([own, np.zeros(len(split), bool)]))
         return obs, candidates
 
+    def _add_static_pieces(self, obs, points, arms, candidates, acquire, model_pred, n_whole):
+        """``obs`` with the points of :meth:`_hands_before_static_skin` added.
+
+        A point for an arm without a hand may start its track (a hand there
+        is no fragment: most of its pixels stand out in depth); one for a
+        tracked hand follows :meth:`_add_pieces`.  A point within 3 cm of a
+        blob pair's is that pair and is left out.
+        """
+        arms = np.array(arms)
+        if len(obs):
+            gap = np.linalg.norm(points.points[:, None] - obs.points[None], axis=2).min(axis=1)
+            keep = gap > 0.03
+            points, arms = points.subset(keep), arms[keep]
+        if not len(points):
+            return obs, candidates
+        n_before = len(obs)
+        obs, candidates = self._add_pieces(
+            obs, points, candidates, acquire, model_pred, False, n_whole
+        )
+        new = np.arange(len(obs)) >= n_before
+        for arm in ARMS:
+            if arm in acquire:
+                c, rad, own = acquire[arm]
+                own = own.copy()
+                own[new] = arms == arm
+                acquire[arm] = (c, rad, own)
+                candidates[arm][new] = arms == arm
+        return obs, candidates
+
     def _hand_pairs_split(self, masks, greys, pred, window) -> StereoBlobs | None:
         """Blob pairs with touching hands' blob cut into its two hands (``tracking.merged``).
 
@@ -816,9 +941,12 @@ class BodyTracker:
             p = self._persist[cam]
             if p is None:
                 continue
+            bg_skin = self._static_skin[cam]
             for k in assignment.values():
                 x, y, w, h = b.boxes[index[k]]
                 p[max(0, y - 4) : y + h + 4, max(0, x - 4) : x + w + 4] = 0.0
+                if bg_skin is not None:
+                    bg_skin[max(0, y - 4) : y + h + 4, max(0, x - 4) : x + w + 4] = False
 
     def step(self, index: int, t: float, left: np.ndarray, right: np.ndarray) -> FrameResult:
         """Track one frame pair."""
@@ -953,6 +1081,14 @@ class BodyTracker:
                     obs, split, candidates, acquire, model_pred, exclude, n_whole
                 )
                 depth_noise = np.concatenate([depth_noise, np.full(len(obs) - n_before, noise)])
+            static = self._hands_before_static_skin(pred) if io.static_layer else None
+            if static is not None:
+                obs, candidates = self._add_static_pieces(
+                    obs, *static, candidates, acquire, model_pred, n_whole
+                )
+                depth_noise = np.concatenate(
+                    [depth_noise, np.full(len(obs) - len(depth_noise), io.depth_noise_m)]
+                )
             observed = self.ids.update(
                 obs, model_pred, acquire, allowed, sizes, candidates, depth_noise
             )
