@@ -458,3 +458,26 @@ def test_a_hand_before_a_skin_coloured_board_is_found_by_its_disparity(tmp_path:
 
     assert late_error(True) < 0.1  # measured 0.057 m
     assert late_error(False) > 0.25  # measured 0.48 m
+
+
+def test_short_recording_within_the_targets(rec_folder: Path, tracked) -> None:
+    """The issue's targets on this 40-frame recording: mean hand error <= 25 mm and
+    shoulder / elbow MAE <= 5 deg (over 3 tracker seeds; no swaps: the test above).  Measured
+    21.1 / 22.5 / 24.2 mm and 3.0-5.3 deg per joint at 150 particles x 1 layer; the
+    benchmark's hard recordings do not meet them (docs/TRACKING.md)."""
+    from bimimic.capture.recording import open_recording
+
+    _, gb = truth(rec_folder)
+    rec = open_recording(rec_folder)
+    hand, angles = [], []
+    for seed in (0, 1, 2):
+        out = tracked if seed == 0 else track_recording(rec, FAST, seed=seed)
+        e = _hand_errors(out, rec_folder)
+        hand.append(np.nanmean(np.concatenate([e["left"], e["right"]])))
+        for arm in ("left", "right"):
+            names = list(gb.arm(arm).joint_names)
+            true = gb.arm(arm).joints[:40, [names.index(n) for n in ARM_STATE_JOINTS]]
+            angles.append(np.degrees(np.abs(out.demo.arm(arm).joints - true)))
+    assert np.mean(hand) <= 0.025 and max(hand) < 0.03
+    mae = np.nanmean(np.concatenate(angles), axis=0)  # per joint, theta3..theta6
+    assert np.all(mae <= 5.0), mae
