@@ -114,8 +114,16 @@ def test_bad_new_options_are_clear_errors():
         ({"filter": {"smooth_s": -0.1}}, "smooth_s must be >= 0"),
         ({"likelihood": {"end_on_scale": -1}}, "end_on_scale must be >= 0"),
         ({"identity": {"face_layer": "yes"}}, "face_layer must be 'off', 'add' or 'replace'"),
+        # a value of the wrong type is an error, not silently truthy or truncated
+        ({"identity": {"static_layer": "yes"}}, r"static_layer must be bool .* got 'yes'"),
+        ({"filter": {"reinit_needs_hands_lost": 1}}, "reinit_needs_hands_lost must be bool"),
+        ({"filter": {"particles": 200.5}}, "particles must be int"),
+        ({"filter": {"particles": True}}, "particles must be int"),
+        ({"likelihood": {"sigma_d": "0.1"}}, "sigma_d must be float"),
     ):
         with pytest.raises(ValueError, match=msg):
             TrackerOptions.from_dict(bad)
     ok = TrackerOptions.from_dict({"identity": {"head_radius_h": [0.04, 0.09]}})
     assert tuple(ok.identity.head_radius_h) == (0.04, 0.09)
+    # an int where a float is expected is fine (TOML writes 1 for 1.0)
+    assert TrackerOptions.from_dict({"likelihood": {"sigma_d": 1}}).likelihood.sigma_d == 1

@@ -276,5 +276,26 @@ class TrackerOptions:
             unknown = sorted(set(table) - known)
             if unknown:
                 raise ValueError(f"[tracking.{key}] unknown keys {unknown}; known: {sorted(known)}")
+            for name, value in table.items():
+                _check_type(key, name, getattr(sub, name), value)
             kwargs[key] = dataclasses.replace(sub, **table)
         return cls(**kwargs)
+
+
+def _check_type(section: str, name: str, default: Any, value: Any) -> None:
+    """A config value must have its default's type (an int is a float too)."""
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif isinstance(default, float):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    elif isinstance(default, tuple):
+        return  # its dataclass checks the shape and values, with a clearer message
+    else:
+        ok = isinstance(value, type(default))
+    if not ok:
+        raise ValueError(
+            f"[tracking.{section}] {name} must be {type(default).__name__} "
+            f"like its default {default!r}, got {value!r}"
+        )
