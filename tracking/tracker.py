@@ -617,9 +617,13 @@ class BodyTracker:
                     areas.append(self.ids.tracks[arm].area)
         if not points:
             return None
+        return self._layer_pieces(points, areas)
+
+    def _layer_pieces(self, points: list[np.ndarray], areas: list[float]) -> StereoBlobs:
+        """Points found by their disparity as pairs with no blobs behind them (indices -1)."""
         k = len(points)
-        P = np.array(points)
-        a = np.array(areas)
+        P, a = np.array(points), np.array(areas, float)
+        f = float(self.track_rig.left.K[0, 0])
         return StereoBlobs(
             P,
             np.full(k, -1, np.intp),
@@ -642,7 +646,8 @@ class BodyTracker:
         from 25 cm behind the hand to 4 m), and, for an arm without a hand,
         in each region of background skin within its reach (the far layer:
         the region's own depth, where most of its pixels match, and behind:
-        a poster just behind the person is within a hand's depths).  Returns the points and the arm each was looked for (None: none).
+        a poster just behind the person is within a hand's depths).  Returns
+        the points and the arm each was looked for (None: none).
         """
         static = self._static_skin[0]
         if static is None or self._raw_left_mask is None:
@@ -700,18 +705,7 @@ class BodyTracker:
                 arms.append(arm)
         if not points:
             return None
-        k = len(points)
-        P, a = np.array(points), np.array(areas, float)
-        blobs = StereoBlobs(
-            P,
-            np.full(k, -1, np.intp),
-            np.full(k, -1, np.intp),
-            a,
-            np.zeros(k),
-            np.sqrt(a / np.pi) * P[:, 2] / f,
-            np.ones(k),
-        )
-        return blobs, arms
+        return self._layer_pieces(points, areas), arms
 
     def _initial_look(self, bl, br, masks, obs) -> tuple[StereoBlobs, dict[str, int], bool]:
         """Head and hands at (re-)initialisation, and whether the head came from cut masks.
