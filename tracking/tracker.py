@@ -60,6 +60,8 @@ from bimimic.tracking.smoothing import smooth_runs
 _SPLIT_MIN_AREA = 1500.0
 #: the distance-transform fractions tried at initialisation (a poster is wider than a head)
 _START_FRACTIONS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+#: m: a piece this near a blob pair's point is that pair (a blob that was not cut)
+_SAME_POINT_M = 0.03
 
 #: Estimated joints per arm (theta3..theta6), as named in the Demonstration.
 ARM_STATE_JOINTS: tuple[str, ...] = (
@@ -200,7 +202,7 @@ class BodyTracker:
         self.missing_head = 0
         self._lost = 0  # frames in a row without any head or hand
         self._persist: list[np.ndarray | None] = [None, None]  # uint16 runs of skin frames
-        self._static_skin: list[np.ndarray | None] = [None, None]  # skin that was background
+        self._static_skin: np.ndarray | None = None  # left image: skin that was background
         self._raw_left_mask: np.ndarray | None = None  # this frame's, static skin included
         self.prev_ess = 1.0
         self._anchor: np.ndarray | None = None  # (4,) smoothed torso x, y, z, yaw
@@ -476,15 +478,8 @@ class BodyTracker:
             np.minimum(c, 65534, out=c)
             c += 1
             c[~skin] = 0  # one frame without skin and the pixel is not background
-        # skin that was background once stays so while it stays skin, whatever
-        # the person's kept skin below says: a hand over a skin-coloured box keeps
-        # it skin, and ``_hands_before_static_skin`` tells the two apart by depth
-        bg_skin = self._static_skin[cam]
-        if bg_skin is None:
-            bg_skin = self._static_skin[cam] = np.zeros(skin.shape, bool)
-        elif skin.any():
-            bg_skin &= skin
-        bg_skin |= skin & (self._persist[cam] >= n)
+        if cam == 0:  # the left image's, the only one the static layer looks in
+            self._update_static_skin(skin, n)
         if self.pf is None:
             return mask  # not initialised yet: the head and hands are still to be found
         self._keep_person(cam)
@@ -492,6 +487,20 @@ class BodyTracker:
         out = mask.copy()
         out[bg] = 0
         return out
+
+    def _update_static_skin(self, skin: np.ndarray, n: int) -> None:
+        """Skin that was static background once stays marked while it stays skin.
+
+        Whatever the person's kept skin (``_keep_person``) says: a hand over a
+        skin-coloured box keeps the box's pixels skin, and
+        ``_hands_before_static_skin`` tells the two apart by depth.
+        """
+        bg_skin = self._static_skin
+        if bg_skin is None:
+            bg_skin = self._static_skin = np.zeros(skin.shape, bool)
+        elif skin.any():  # a dropout says nothing, as for the run counts
+            bg_skin &= skin
+        bg_skin |= skin & (self._persist[0] >= n)
 
     def _predicted_face(self, pred) -> tuple[np.ndarray, np.ndarray, float] | None:
         """The predicted head (3,), its left-image centre and radius (px); None behind."""
@@ -649,7 +658,7 @@ class BodyTracker:
         a poster just behind the person is within a hand's depths).  Returns
         the points and the arm each was looked for (None: none).
         """
-        static = self._static_skin[0]
+        static = self._static_skin
         if static is None or self._raw_left_mask is None:
             return None
         L = self.body.lengths
@@ -784,10 +793,10 @@ class BodyTracker:
         if split is not None and len(split) and len(obs):
             # a blob that was not cut is in both sets: keep only the new pieces
             gap = np.linalg.norm(split.points[:, None] - obs.points[None], axis=2)
-            cut = gap.min(axis=0) > 0.03
+            cut = gap.min(axis=0) > _SAME_POINT_M
             if n_whole is not None:
                 cut[n_whole:] = False
-            split = split.subset(gap.min(axis=1) > 0.03)
+            split = split.subset(gap.min(axis=1) > _SAME_POINT_M)
         if split is None or not len(split):
             return obs, candidates
         n_full = len(obs)
@@ -818,13 +827,14 @@ class BodyTracker:
 
         A point for an arm without a hand may start its track (a hand there
         is no fragment: most of its pixels stand out in depth); one for a
-        tracked hand follows :meth:`_add_pieces`.  A point within 3 cm of a
-        blob pair's is that pair and is left out.
+        tracked hand follows :meth:`_add_pieces`.  A point within
+        ``_SAME_POINT_M`` of a blob pair's is that pair and is left out here,
+        before :meth:`_add_pieces` would, so that ``arms`` keeps up.
         """
         arms = np.array(arms)
         if len(obs):
             gap = np.linalg.norm(points.points[:, None] - obs.points[None], axis=2).min(axis=1)
-            keep = gap > 0.03
+            keep = gap > _SAME_POINT_M
             points, arms = points.subset(keep), arms[keep]
         if not len(points):
             return obs, candidates
@@ -935,7 +945,7 @@ class BodyTracker:
             p = self._persist[cam]
             if p is None:
                 continue
-            bg_skin = self._static_skin[cam]
+            bg_skin = self._static_skin if cam == 0 else None
             for k in assignment.values():
                 x, y, w, h = b.boxes[index[k]]
                 p[max(0, y - 4) : y + h + 4, max(0, x - 4) : x + w + 4] = 0.0
