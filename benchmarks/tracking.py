@@ -156,6 +156,7 @@ def _job(
     layers: int,
     frames: int | None,
     options: str = "{}",
+    tracker_seed: int = 0,
 ):
     """Synthesize (unless present) and score one recording; runs in a worker process."""
     from bimimic.datasets.synth import SynthOptions, make_demo, write_recording
@@ -163,7 +164,9 @@ def _job(
     folder = Path(root) / task / f"{task}_{demo:02d}"
     if not (folder / "ground_truth.csv").is_file():
         write_recording(make_demo(task, seed, demo, SynthOptions()), folder)
-    return folder, score_recording(folder, particles, layers, frames, seed=0, options=options)
+    return folder, score_recording(
+        folder, particles, layers, frames, seed=tracker_seed, options=options
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -183,6 +186,12 @@ def main(argv: list[str] | None = None) -> int:
         default="{}",
         help='tracker options as JSON, e.g. {"likelihood": {"sigma_d": 0.03}}',
     )
+    p.add_argument(
+        "--tracker-seed",
+        type=int,
+        default=0,
+        help="the particle filter's seed (others show how much a figure is chance)",
+    )
     args = p.parse_args(argv)
     frames = args.frames or None
 
@@ -192,7 +201,15 @@ def main(argv: list[str] | None = None) -> int:
         tmp = tempfile.TemporaryDirectory(prefix="bench-tracking-")
         root = Path(tmp.name)
     jobs = [(t, d) for t in args.tasks for d in range(1, args.demos + 1)]
-    common = (args.seed, str(root), args.particles, args.layers, frames, args.options)
+    common = (
+        args.seed,
+        str(root),
+        args.particles,
+        args.layers,
+        frames,
+        args.options,
+        args.tracker_seed,
+    )
     results = []
     if args.jobs > 1:
         import os
@@ -216,7 +233,9 @@ def main(argv: list[str] | None = None) -> int:
             f"{f.name:18s} hard={int(r['hard'])} tracker {1000 * e.mean():6.1f} mm "
             f"(cover {r['tracker']['coverage']:.2f}, swaps {r['tracker']['swaps']}, "
             f"body {1000 * r['tracker']['body_errors'].mean():6.1f} mm, "
-            f"torso {1000 * r['tracker']['torso_errors'].mean():5.1f} mm)  "
+            f"torso {1000 * r['tracker']['torso_errors'].mean():5.1f} mm, "
+            f"MAE {np.degrees(r['angles']['shoulder'].mean()):4.1f}/"
+            f"{np.degrees(r['angles']['elbow'].mean()):4.1f} deg)  "
             f"baseline {1000 * b.mean() if len(b) else float('nan'):6.1f} mm "
             f"(cover {r['baseline']['coverage']:.2f}, swaps {r['baseline']['swaps']})  "
             f"{r['frames'] / r['wall']:.1f} fps",
