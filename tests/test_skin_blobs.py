@@ -325,3 +325,36 @@ def test_a_hand_left_unmatched_rather_than_given_the_other_hands_point():
     assert swapped["left"][0] < -0.05  # and the left one the clutter
     assert np.linalg.norm(kept["left"] - left) < 0.02
     assert kept["right"] is None
+
+
+def test_a_restarted_hand_never_takes_a_point_beside_the_tracked_hand():
+    """The left hand is not tracked yet and its acquisition ball holds the right hand.
+    Two points lie at the right hand, 5.5 cm apart (its blob and a piece of it, or of
+    its forearm): the right track takes one, and the acquiring left hand took the
+    other (on seed 12 pouring_01 a swap for the whole recording) unless points this
+    near a taken one are barred."""
+    from bimimic.tracking.blobs import StereoBlobs
+    from bimimic.tracking.options import IdentityOptions
+
+    def obs_at(*pts):
+        P = np.array(pts, float)
+        k = np.arange(len(P), dtype=np.intp)
+        n = len(P)
+        return StereoBlobs(
+            P, k, k.copy(), np.full(n, 900.0), np.zeros(n), np.full(n, 0.035), np.ones(n)
+        )
+
+    right = np.array([0.15, 0.0, 2.0])
+    model_left = np.array([-0.2, 0.0, 2.0])  # 35 cm from the right hand, inside 0.4 m
+    out = {}
+    for apart in (0.0, 0.12):
+        ids = IdentityTracker(dt=1 / 30, opts=IdentityOptions(acquire_apart_m=apart))
+        ids.start(obs_at(right), {"right": 0})
+        ids.predict()
+        obs = obs_at(right + [0.005, 0.0, 0.0], right + [-0.05, 0.0, 0.0])
+        out[apart] = ids.update(obs, acquire={"left": (model_left, 0.4, None)})
+    assert out[0.0]["left"] is not None  # the old rule: the left hand took the right's blob
+    assert np.linalg.norm(out[0.0]["left"] - (right - [0.05, 0.0, 0.0])) < 1e-9
+    assert out[0.12]["left"] is None  # barred: no left hand rather than a swap
+    for o in out.values():
+        assert np.linalg.norm(o["right"] - right) < 0.01

@@ -208,7 +208,8 @@ class IdentityTracker:
         ``model`` holds the body model's predicted head/hand positions; it is
         blended with the Kalman prediction.  ``acquire`` maps an untracked
         entity to (centre, radius, mask): a free point within the radius (and
-        where ``mask`` (K,) is True, if given) starts it.
+        where ``mask`` (K,) is True, if given) starts it, unless it lies within
+        ``acquire_apart_m`` of a point a tracked hand took this frame.
         ``allowed`` maps an entity to (centre, radius, max_depth): its point
         must lie within the ball and nearer to the cameras than max_depth (z),
         e.g. a hand within arm's reach of its shoulder and not behind the
@@ -256,7 +257,7 @@ class IdentityTracker:
             # tracked entities first; a track being (re)started only gets a point
             # that no tracked entity wanted, so it can never steal the other hand
             tracked = np.array([n in self.tracks for n in names])
-            for stage in (tracked, ~tracked):
+            for restarting, stage in ((False, tracked), (True, ~tracked)):
                 rows_s = np.flatnonzero(stage)
                 if len(rows_s) == 0:
                     continue
@@ -264,6 +265,15 @@ class IdentityTracker:
                 if len(free) == 0:
                     break
                 sub = cost[np.ix_(rows_s, free)]
+                taken = [obs.points[k] for n, k in assigned.items() if n != "head"]
+                if restarting and taken and o.acquire_apart_m > 0:
+                    # a piece of a tracked hand (its forearm, a cut-off part) lies
+                    # near it: a hand being (re)started never takes such a point
+                    near = np.linalg.norm(
+                        obs.points[free][:, None] - np.array(taken)[None], axis=2
+                    ).min(axis=1)
+                    hand_rows = np.array([names[r] != "head" for r in rows_s])
+                    sub[np.ix_(hand_rows, near < o.acquire_apart_m)] = _INFEASIBLE
                 if o.unmatched_option:
                     # each entity may also stay unmatched at the cost of its gate: a
                     # complete matching would otherwise hand a tracked hand the other

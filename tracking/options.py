@@ -117,6 +117,8 @@ class IdentityOptions:
     head_blob_drop_h: float = 0.04
     max_hand_elongation: float = 3.5  # bounding-box long / short side of a newly found hand
     acquire_m: float = 0.4  # a lost hand is re-acquired within this of the model's hand
+    #: ... but never at a point this near a point a tracked hand took (0 = off)
+    acquire_apart_m: float = 0.12
     max_behind_torso_m: float = (
         0.2  # a hand is never further from the cameras than this behind its shoulder
     )
