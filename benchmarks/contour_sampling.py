@@ -9,6 +9,11 @@ particles x 180 contour points (the default), on the ARMAR-III 4 mm lens
 (strong distortion), 640x480 uint8 image.  Times are the best of
 ``--repeat`` runs; numba compile time is excluded (warm-up call).
 
+Also the contour points themselves: ``silhouette_points`` (one offset
+direction per limb, axis x (start - centre), written out) against the same
+points with ``np.cross`` at every sample, for 200 particles x 8 limbs x 5
+samples per edge (the default).
+
 Run: .venv/bin/python benchmarks/contour_sampling.py [--particles 200] [--points 180] [--repeat 20]
 The last line printed is one JSON object.
 """
@@ -27,6 +32,18 @@ def _best(fn, repeat: int) -> float:
     return min(timeit.repeat(fn, number=1, repeat=repeat))
 
 
+def _silhouette_per_sample(start, end, r_start, r_end, centre, samples):
+    """The reference: the offset direction axis x (p - centre) at every sample p."""
+    t = (np.arange(samples) + 0.5) / samples
+    axis = end - start
+    p = start[:, :, None, :] + t[None, None, :, None] * axis[:, :, None, :]
+    r = r_start[:, None] + t[None, :] * (r_end - r_start)[:, None]
+    n = np.cross(axis[:, :, None, :], p - centre)
+    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    off = r[None, :, :, None] * n
+    return np.concatenate([p + off, p - off], axis=2)
+
+
 def main(argv: list[str] | None = None) -> int:
     from bimimic.calibration.rig import armar_wide_rig
     from bimimic.tracking.contour import (
@@ -34,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         bilinear_lookup,
         project_points,
         sample_image,
+        silhouette_points,
     )
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -67,6 +85,27 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.particles} particles x {args.points} points: numpy {out['numpy_ms']} ms, "
         f"fused numba {out['numba_ms']} ms -> {out['speedup_numba_over_numpy']}x "
         f"(max |difference| {max_diff:.1e})"
+    )
+    start = rng.uniform([-0.6, -0.6, 1.6], [0.6, 0.6, 2.4], (args.particles, 8, 3))
+    end = start + rng.normal(0.0, 0.3, start.shape)
+    r0, r1 = rng.uniform(0.03, 0.1, 8), rng.uniform(0.03, 0.1, 8)
+    centre = np.array([0.05, 0.0, 0.0])
+    sil_args = (start, end, r0, r1, centre, 5)
+    sil_diff = float(np.abs(silhouette_points(*sil_args) - _silhouette_per_sample(*sil_args)).max())
+    t_ref = _best(lambda: _silhouette_per_sample(*sil_args), args.repeat)
+    t_sil = _best(lambda: silhouette_points(*sil_args), args.repeat)
+    out.update(
+        {
+            "silhouette_per_sample_ms": round(1000 * t_ref, 3),
+            "silhouette_ms": round(1000 * t_sil, 3),
+            "speedup_silhouette": round(t_ref / t_sil, 2),
+            "silhouette_max_abs_difference": sil_diff,
+        }
+    )
+    print(
+        f"silhouette points, {args.particles} particles x 8 limbs x 10: per-sample np.cross "
+        f"{out['silhouette_per_sample_ms']} ms, one direction per limb {out['silhouette_ms']} ms "
+        f"-> {out['speedup_silhouette']}x (max |difference| {sil_diff:.1e})"
     )
     print(json.dumps(out))
     return 0

@@ -81,6 +81,13 @@ def test_silhouette_points_graze_the_cylinder() -> None:
         np.linalg.norm(ray, axis=-1) * np.linalg.norm(radial, axis=-1)
     )
     assert np.abs(cos).max() < 0.03  # exact for the cylinder's axis-perpendicular offset
+    # the offset at every sample is along axis x (p - C), np.cross's, per sample
+    t = (np.arange(6) + 0.5) / 6
+    p = start[:, :, None, :] + t[None, None, :, None] * (end - start)[:, :, None, :]
+    n = np.cross((end - start)[:, :, None, :], p - C)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    np.testing.assert_allclose(X[:, :, :6], p + 0.04 * n, atol=1e-12)
+    np.testing.assert_allclose(X[:, :, 6:], p - 0.04 * n, atol=1e-12)
 
 
 def test_projection_matches_opencv() -> None:

@@ -91,15 +91,24 @@ def silhouette_points(
     """(P, L, 2*samples, 3) points on the two silhouette lines of each limb.
 
     ``start, end``: (P, L, 3) axis end points; ``r_start, r_end``: (L,) radii.
+    The offset direction at a sample p is axis x (p - centre); with p = start
+    + t axis that is axis x (start - centre) for every t, one per limb.
     """
     t = (np.arange(samples) + 0.5) / samples
     axis = end - start
     p = start[:, :, None, :] + t[None, None, :, None] * axis[:, :, None, :]
     r = r_start[:, None] + t[None, :] * (r_end - r_start)[:, None]  # (L, S)
-    n = np.cross(axis[:, :, None, :], p - centre)
-    norm = np.linalg.norm(n, axis=-1, keepdims=True)
-    n = n / np.maximum(norm, 1e-12)
-    off = r[None, :, :, None] * n
+    a, b = axis, start - centre
+    n = np.stack(
+        [
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ],
+        axis=-1,
+    )
+    n /= np.maximum(np.sqrt(np.einsum("plk,plk->pl", n, n)), 1e-12)[..., None]
+    off = r[None, :, :, None] * n[:, :, None, :]
     return np.concatenate([p + off, p - off], axis=2)
 
 
