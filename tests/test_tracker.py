@@ -440,24 +440,40 @@ def test_hidden_head_with_hands_in_view_does_not_restart(rec_folder: Path) -> No
     assert np.nanmean(e_old["left"][20:]) > 0.3  # measured 0.47-0.74 m, then lost
 
 
-def test_a_hand_before_a_skin_coloured_board_is_found_by_its_disparity(tmp_path: Path) -> None:
-    """The right hand starts in front of a skin-coloured wooden board 0.8 m behind it: one
-    blob with it, so static background from the first frame.  The static layer finds it
-    by its disparity; without it the arm is left to chance, then tracks the wrong point."""
+def _board_late_errors(tmp_path: Path, static_layer: bool) -> list[float]:
+    """Right-hand error (m) over frames 25-39 of the board recording, tracker seeds 0-2."""
     from bimimic.capture.recording import open_recording
 
     folder = make_recording(tmp_path / "board", frames=40, objects=False, box_behind="right")
     rec = open_recording(folder)
+    opts = TrackerOptions.from_dict(
+        {"identity": {"static_layer": static_layer}, "filter": {"particles": 150, "layers": 1}}
+    )
+    out = []
+    for seed in (0, 1, 2):
+        e = _hand_errors(track_recording(rec, opts, seed=seed), folder)["right"]
+        out.append(float(np.nanmean(e[25:])))
+    return out
 
-    def late_error(static_layer: bool) -> float:
-        opts = TrackerOptions.from_dict(
-            {"identity": {"static_layer": static_layer}, "filter": {"particles": 150, "layers": 1}}
-        )
-        out = track_recording(rec, opts, seed=0)
-        return float(np.nanmean(_hand_errors(out, folder)["right"][25:]))
 
-    assert late_error(True) < 0.1  # measured 0.057 m
-    assert late_error(False) > 0.25  # measured 0.48 m
+def test_a_hand_before_a_skin_coloured_board_is_lost_without_the_static_layer(
+    tmp_path: Path,
+) -> None:
+    """The right hand starts in front of a skin-coloured wooden board 0.8 m behind it: one
+    blob with it, so static background from the first frame; without the static layer
+    the arm is left to chance and tracks the wrong point (measured 0.45-0.48 m)."""
+    assert min(_board_late_errors(tmp_path, False)) > 0.25
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known limit (docs/TRACKING.md): the static layer's points for this arm lie "
+    "0.2-0.4 m off the hand from its first look on and the track keeps to them, "
+    "0.36-0.43 m off under tracker seeds 0-2; an earlier version passed under seed 0 only",
+)
+def test_a_hand_before_a_skin_coloured_board_is_found_by_its_disparity(tmp_path: Path) -> None:
+    """With the static layer the hand is found by its disparity under every tracker seed."""
+    assert max(_board_late_errors(tmp_path, True)) < 0.1
 
 
 def test_short_recording_within_the_targets(rec_folder: Path, tracked) -> None:

@@ -221,7 +221,10 @@ class FilterOptions:
     #: from the triangulated hand by inverse kinematics
     fusion_fraction: float = 0.5
     fusion_hand_std_m: float = 0.015
-    fusion_swivel_std: float = 0.25  # rad
+    #: the fused particles' swivel: drawn around the estimate's elbow with this
+    #: std (rad).  The contour tells the swivel apart by little, so a wide
+    #: spread makes the elbow wander (0.4: 17 of 21 tuning recordings worse)
+    fusion_swivel_std: float = 0.15
     #: an arm whose hand is missing and whose gradient score is below this is invalid
     lost_gradient: float = 0.25
     #: frames without the head (or without any blob) after which the filter re-initialises
