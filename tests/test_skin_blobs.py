@@ -296,29 +296,32 @@ def test_a_point_with_poor_depth_moves_the_track_across_the_view_not_in_depth():
     assert abs(out[1.0][0] - 0.23) < 0.005  # across the view it follows all the same
 
 
+def _points(*pts) -> object:
+    """StereoBlobs of hand-sized pairs at the given 3D points (one blob per view each)."""
+    from bimimic.tracking.blobs import StereoBlobs
+
+    P = np.array(pts, float)
+    k = np.arange(len(P), dtype=np.intp)
+    n = len(P)
+    return StereoBlobs(
+        P, k, k.copy(), np.full(n, 900.0), np.zeros(n), np.full(n, 0.035), np.ones(n)
+    )
+
+
 def test_a_hand_left_unmatched_rather_than_given_the_other_hands_point():
     """One hand unseen this frame: a complete matching would give it the other hand's
     point (within its gate) and push the other onto clutter; with the unmatched
     option the seen hand keeps its own point and the unseen one coasts."""
-    from bimimic.tracking.blobs import StereoBlobs
     from bimimic.tracking.options import IdentityOptions
-
-    def obs_at(*pts):
-        P = np.array(pts, float)
-        k = np.arange(len(P), dtype=np.intp)
-        n = len(P)
-        return StereoBlobs(
-            P, k, k.copy(), np.full(n, 900.0), np.zeros(n), np.full(n, 0.035), np.ones(n)
-        )
 
     left, right = np.array([0.0, 0.0, 2.0]), np.array([0.18, 0.0, 2.0])
     out = {}
     for option in (False, True):
         ids = IdentityTracker(dt=1 / 30, opts=IdentityOptions(unmatched_option=option))
-        ids.start(obs_at(left, right), {"left": 0, "right": 1})
+        ids.start(_points(left, right), {"left": 0, "right": 1})
         ids.predict()
         # the left hand's own point, and clutter 22 cm beyond it (inside its gate only)
-        out[option] = ids.update(obs_at(left + [0.01, 0, 0], left - [0.22, 0, 0]))
+        out[option] = ids.update(_points(left + [0.01, 0, 0], left - [0.22, 0, 0]))
     swapped, kept = out[False], out[True]
     # (c_i are Kalman-filtered: they move toward the point they were given)
     assert swapped["right"][0] < 0.09  # the right hand took the left one's point
@@ -333,25 +336,16 @@ def test_a_restarted_hand_never_takes_a_point_beside_the_tracked_hand():
     its forearm): the right track takes one, and the acquiring left hand took the
     other (on seed 12 pouring_01 a swap for the whole recording) unless points this
     near a taken one are barred."""
-    from bimimic.tracking.blobs import StereoBlobs
     from bimimic.tracking.options import IdentityOptions
-
-    def obs_at(*pts):
-        P = np.array(pts, float)
-        k = np.arange(len(P), dtype=np.intp)
-        n = len(P)
-        return StereoBlobs(
-            P, k, k.copy(), np.full(n, 900.0), np.zeros(n), np.full(n, 0.035), np.ones(n)
-        )
 
     right = np.array([0.15, 0.0, 2.0])
     model_left = np.array([-0.2, 0.0, 2.0])  # 35 cm from the right hand, inside 0.4 m
     out = {}
     for apart in (0.0, 0.12):
         ids = IdentityTracker(dt=1 / 30, opts=IdentityOptions(acquire_apart_m=apart))
-        ids.start(obs_at(right), {"right": 0})
+        ids.start(_points(right), {"right": 0})
         ids.predict()
-        obs = obs_at(right + [0.005, 0.0, 0.0], right + [-0.05, 0.0, 0.0])
+        obs = _points(right + [0.005, 0.0, 0.0], right + [-0.05, 0.0, 0.0])
         out[apart] = ids.update(obs, acquire={"left": (model_left, 0.4, None)})
     assert out[0.0]["left"] is not None  # the old rule: the left hand took the right's blob
     assert np.linalg.norm(out[0.0]["left"] - (right - [0.05, 0.0, 0.0])) < 1e-9
