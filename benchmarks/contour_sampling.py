@@ -10,7 +10,7 @@ particles x 180 contour points (the default), on the ARMAR-III 4 mm lens
 ``--repeat`` runs; numba compile time is excluded (warm-up call).
 
 Also the contour points themselves: ``silhouette_points`` (one offset
-direction per limb, axis x (start - centre), written out) against the same
+direction per limb, axis x (start - centre)) against the same
 points with ``np.cross`` at every sample, for 200 particles x 8 limbs x 5
 samples per edge (the default).
 

@@ -265,12 +265,12 @@ class IdentityTracker:
                 if len(free) == 0:
                     break
                 sub = cost[np.ix_(rows_s, free)]
-                taken = [obs.points[k] for n, k in assigned.items() if n != "head"]
+                taken = [k for n, k in assigned.items() if n != "head"]
                 if restarting and taken and o.acquire_apart_m > 0:
                     # a piece of a tracked hand (its forearm, a cut-off part) lies
                     # near it: a hand being (re)started never takes such a point
                     near = np.linalg.norm(
-                        obs.points[free][:, None] - np.array(taken)[None], axis=2
+                        obs.points[free][:, None] - obs.points[taken][None], axis=2
                     ).min(axis=1)
                     hand_rows = np.array([names[r] != "head" for r in rows_s])
                     sub[np.ix_(hand_rows, near < o.acquire_apart_m)] = _INFEASIBLE

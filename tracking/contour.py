@@ -98,16 +98,8 @@ def silhouette_points(
     axis = end - start
     p = start[:, :, None, :] + t[None, None, :, None] * axis[:, :, None, :]
     r = r_start[:, None] + t[None, :] * (r_end - r_start)[:, None]  # (L, S)
-    a, b = axis, start - centre
-    n = np.stack(
-        [
-            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
-        ],
-        axis=-1,
-    )
-    n /= np.maximum(np.sqrt(np.einsum("plk,plk->pl", n, n)), 1e-12)[..., None]
+    n = np.cross(axis, start - centre)  # (P, L, 3)
+    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
     off = r[None, :, :, None] * n[:, :, None, :]
     return np.concatenate([p + off, p - off], axis=2)
 

@@ -948,9 +948,10 @@ class BodyTracker:
             bg_skin = self._static_skin if cam == 0 else None
             for k in assignment.values():
                 x, y, w, h = b.boxes[index[k]]
-                p[max(0, y - 4) : y + h + 4, max(0, x - 4) : x + w + 4] = 0.0
+                around = slice(max(0, y - 4), y + h + 4), slice(max(0, x - 4), x + w + 4)
+                p[around] = 0.0
                 if bg_skin is not None:
-                    bg_skin[max(0, y - 4) : y + h + 4, max(0, x - 4) : x + w + 4] = False
+                    bg_skin[around] = False
 
     def step(self, index: int, t: float, left: np.ndarray, right: np.ndarray) -> FrameResult:
         """Track one frame pair."""
@@ -1388,12 +1389,9 @@ def _sphere_silhouette(c: np.ndarray, r: float, centre: np.ndarray, n: int) -> n
     """(P, n, 3) points on the outline circle of spheres (P,3) seen from ``centre``."""
     v = c - centre
     v = v / np.linalg.norm(v, axis=1, keepdims=True)
-    # a = v x (0, 1, 0) and b = v x a, written out (np.cross costs more than this)
-    a = np.stack([-v[:, 2], np.zeros(len(v)), v[:, 0]], axis=1)
+    a = np.cross(v, np.array([0.0, 1.0, 0.0]))
     a /= np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-12)
-    b = np.stack(
-        [v[:, 1] * a[:, 2], v[:, 2] * a[:, 0] - v[:, 0] * a[:, 2], -v[:, 1] * a[:, 0]], axis=1
-    )
+    b = np.cross(v, a)
     ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
     return c[:, None, :] + r * (
         np.cos(ang)[None, :, None] * a[:, None, :] + np.sin(ang)[None, :, None] * b[:, None, :]
