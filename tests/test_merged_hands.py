@@ -113,6 +113,7 @@ def test_bad_new_options_are_clear_errors():
         ({"identity": {"face_piece_depth_noise_m": 0.0}}, "face_piece_depth_noise_m"),
         ({"filter": {"smooth_s": -0.1}}, "smooth_s must be >= 0"),
         ({"likelihood": {"end_on_scale": -1}}, "end_on_scale must be >= 0"),
+        ({"identity": {"acquire_apart_m": -0.1}}, "acquire_apart_m must be >= 0"),
         ({"identity": {"face_layer": "yes"}}, "face_layer must be 'off', 'add' or 'replace'"),
         # a value of the wrong type is an error, not silently truthy or truncated
         ({"identity": {"static_layer": "yes"}}, r"static_layer must be bool .* got 'yes'"),

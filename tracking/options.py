@@ -136,6 +136,8 @@ class IdentityOptions:
             )
         if self.face_piece_depth_noise_m <= 0:
             raise ValueError("face_piece_depth_noise_m must be positive")
+        if not self.acquire_apart_m >= 0:
+            raise ValueError(f"acquire_apart_m must be >= 0 (0 = off), got {self.acquire_apart_m}")
 
 
 @dataclass
