@@ -16,7 +16,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from bimimic.calibration.rig import StereoRig, epipolar_distance, project, triangulate
+from bimimic.calibration.rig import (
+    StereoRig,
+    epipolar_distance,
+    pixel_shift,
+    project,
+    triangulate,
+)
 from bimimic.tracking.options import IdentityOptions, StereoMatchOptions
 from bimimic.tracking.skin import Blobs
 
@@ -420,6 +426,27 @@ def ncc_shift(
     the rig is nearly row-aligned, so the epipolar line stays inside the
     strip).  None where the strip leaves the image or the patch is flat.
     """
+    found = ncc_peak(left, right, box, start, search_px, rows_px, pad)
+    return None if found is None else found[0]
+
+
+def ncc_peak(
+    left: np.ndarray,
+    right: np.ndarray,
+    box: np.ndarray,
+    start: np.ndarray,
+    search_px: int = 12,
+    rows_px: int = 4,
+    pad: int = 3,
+    clip: bool = False,
+    mask: np.ndarray | None = None,
+) -> tuple[np.ndarray, float] | None:
+    """:func:`ncc_shift` and the NCC at its peak.
+
+    ``clip``: a strip that leaves the image along the rows is cut to it
+    (None only where nothing is left).  ``mask`` (H, W) of the left image:
+    only its pixels, widened by ``pad``, are compared.
+    """
     import cv2
 
     x, y, w, h = (int(v) for v in box)
@@ -427,17 +454,29 @@ def ncc_shift(
     x0, y0, x1, y1 = max(x - pad, 0), max(y - pad, 0), min(x + w + pad, W), min(y + h + pad, H)
     su, sv = int(round(start[0])), int(round(start[1]))
     X0, Y0, X1, Y1 = x0 + su - search_px, y0 + sv - rows_px, x1 + su + search_px, y1 + sv + rows_px
+    lo = 0
+    if clip:
+        lo, X0, X1 = max(0, -X0), max(X0, 0), min(X1, W)
+        if X1 - X0 < x1 - x0:
+            return None
     if X0 < 0 or Y0 < 0 or X1 > W or Y1 > H or x1 - x0 < 3 or y1 - y0 < 3:
         return None
     T = left[y0:y1, x0:x1]
     if float(T.std()) < 1.0:
         return None
-    res = cv2.matchTemplate(right[Y0:Y1, X0:X1], T, cv2.TM_CCOEFF_NORMED)
-    res = np.nan_to_num(res, nan=-1.0)
+    if mask is None:
+        res = cv2.matchTemplate(right[Y0:Y1, X0:X1], T, cv2.TM_CCOEFF_NORMED)
+    else:
+        M = (mask[y0:y1, x0:x1] > 0).astype(np.uint8)
+        M = cv2.dilate(M, np.ones((2 * pad + 1, 2 * pad + 1), np.uint8))
+        if float(T[M > 0].std()) < 1.0:
+            return None
+        res = cv2.matchTemplate(right[Y0:Y1, X0:X1], T, cv2.TM_CCOEFF_NORMED, mask=M)
+    res = np.nan_to_num(res, nan=-1.0, posinf=-1.0, neginf=-1.0)
     j, i = np.unravel_index(int(np.argmax(res)), res.shape)
     du = _parabola_peak(*res[j, i - 1 : i + 2]) if 0 < i < res.shape[1] - 1 else 0.0
     dv = _parabola_peak(*res[j - 1 : j + 2, i]) if 0 < j < res.shape[0] - 1 else 0.0
-    return np.array([su - search_px + i + du, sv - rows_px + j + dv])
+    return np.array([su - search_px + lo + i + du, sv - rows_px + j + dv]), float(res[j, i])
 
 
 def refine_stereo_depth(
@@ -487,3 +526,113 @@ def refine_stereo_depth(
     return dataclasses.replace(
         obs, points=points, radius_m=np.sqrt(obs.areas / np.pi) * points[:, 2] / focal
     )
+
+
+def one_view_pairs(
+    rig: StereoRig,
+    left: Blobs,
+    right: Blobs,
+    images: tuple[np.ndarray, np.ndarray],
+    masks: tuple[np.ndarray, np.ndarray],
+    obs: StereoBlobs,
+    depths: tuple[float, float],
+    opts: StereoMatchOptions | None = None,
+    radius_m: tuple[float, float] = (0.0, np.inf),
+) -> StereoBlobs:
+    """Points for blobs whose other view merged them with skin-coloured background.
+
+    A hand before a skin-coloured box is one blob with the box in the view
+    where they overlap and a blob of its own in the other, so no pair of
+    blobs has similar sizes and the hand has no point.  Each compact blob
+    that no pair took is searched for along its epipolar line by the NCC
+    of its skin pixels' grey patch (``images``), from the near end of
+    ``depths`` (near, far) out to ``max_depth_m``.  It is kept where the
+    peak is high and lies within ``depths``, the patch's skin pixels land
+    on skin there, that skin belongs to a blob ``one_view_min_growth``
+    times as large or larger (the merge), and the blob's metric radius is
+    within ``radius_m`` (a hand's).  The other view's index is -1: no blob
+    there is this point's own.
+
+    The far end is the caller's to choose: on the tuning renders, pieces
+    of skin-coloured background cut by the person's outline pass every
+    other test, but lie at the head's depth or behind it, while hands
+    merged with the background lie 0.08-0.41 m in front of it.
+    """
+    opts = opts or StereoMatchOptions()
+    found: list[tuple[int, int, np.ndarray, np.ndarray, float]] = []
+    near, far = min(depths), max(depths)
+    for side, (own, other) in enumerate(((left, right), (right, left))):
+        taken = set((obs.left_index if side == 0 else obs.right_index).tolist())
+        sign = 1.0 if side == 0 else -1.0
+        src, dst = (images[0], images[1]) if side == 0 else (images[1], images[0])
+        msrc, mdst = (masks[0], masks[1]) if side == 0 else (masks[1], masks[0])
+        for k in range(len(own)):
+            if k in taken or own.areas[k] < opts.one_view_min_area_px:
+                continue
+            if _elongation(own.boxes[k : k + 1])[0] > opts.one_view_max_elongation:
+                continue
+            uv = own.centroids[k]
+            # searched out to the farthest depth, so that skin of the background,
+            # whose true match lies behind the person, is not taken at a
+            # spurious peak inside the person's depths; the rig is nearly
+            # row-aligned: a right pixel's shifts are the left's, negated
+            ends = sign * pixel_shift(rig, uv, np.array([near, opts.max_depth_m]))
+            half = int(np.ceil(0.5 * abs(ends[0, 0] - ends[1, 0]))) + 2
+            peak = ncc_peak(
+                src,
+                dst,
+                own.boxes[k],
+                ends.mean(axis=0),
+                half,
+                opts.refine_rows_px,
+                clip=True,
+                mask=msrc,
+            )
+            if peak is None or peak[1] < opts.one_view_min_ncc:
+                continue
+            shift = peak[0]
+            x, y, w, h = (int(v) for v in own.boxes[k])
+            su, sv = int(round(shift[0])), int(round(shift[1]))
+            if not (
+                0 <= x + su
+                and x + w + su <= mdst.shape[1]
+                and 0 <= y + sv
+                and y + h + sv <= mdst.shape[0]
+            ):
+                continue
+            skin = msrc[y : y + h, x : x + w] > 0
+            there = mdst[y + sv : y + h + sv, x + su : x + w + su] > 0
+            if skin.sum() == 0 or (skin & there).sum() < opts.one_view_min_overlap * skin.sum():
+                continue
+            c = uv + shift
+            inside = (
+                (other.boxes[:, 0] <= c[0])
+                & (c[0] < other.boxes[:, 0] + other.boxes[:, 2])
+                & (other.boxes[:, 1] <= c[1])
+                & (c[1] < other.boxes[:, 1] + other.boxes[:, 3])
+                & (other.areas >= opts.one_view_min_growth * own.areas[k])
+            )
+            if not inside.any():
+                continue
+            uvl, uvr = (uv, c) if side == 0 else (c, uv)
+            found.append((side, k, uvl, uvr, float(own.areas[k])))
+    if not found:
+        return StereoBlobs.empty()
+    X = triangulate(rig, np.array([f[2] for f in found]), np.array([f[3] for f in found]))
+    keep = np.isfinite(X).all(axis=1) & (X[:, 2] >= near) & (X[:, 2] <= far)
+    sides = np.array([f[0] for f in found])
+    ks = np.array([f[1] for f in found], dtype=np.intp)
+    areas = np.array([f[4] for f in found])
+    boxes = np.stack([(left if s == 0 else right).boxes[k] for s, k in zip(sides, ks, strict=True)])
+    focal = float(np.sqrt(rig.left.K[0, 0] * rig.left.K[1, 1]))
+    out = StereoBlobs(
+        points=X,
+        left_index=np.where(sides == 0, ks, -1).astype(np.intp),
+        right_index=np.where(sides == 1, ks, -1).astype(np.intp),
+        areas=areas,
+        epipolar_px=np.zeros(len(found)),
+        radius_m=np.sqrt(areas / np.pi) * X[:, 2] / focal,
+        elongation=_elongation(boxes),
+    )
+    keep &= (out.radius_m >= radius_m[0]) & (out.radius_m <= radius_m[1])
+    return out.subset(keep)

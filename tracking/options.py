@@ -56,6 +56,20 @@ class StereoMatchOptions:
     #: (the head's at initialisation, the torso's while tracking) and at most
     #: ``window_behind_m`` behind it; False: only min/max_depth_m
     depth_window: bool = True
+    #: a compact blob with no pair whose other view merged it with background
+    #: skin gets a point from its grey NCC along the epipolar line
+    #: (blobs.one_view_pairs)
+    one_view: bool = True
+    one_view_min_ncc: float = 0.6
+    one_view_min_growth: float = 1.25  # the other view's blob there, against this one
+    one_view_min_area_px: float = 150.0
+    one_view_max_elongation: float = 3.0
+    one_view_min_overlap: float = 0.6  # of its skin pixels that land on skin in the other view
+    #: its point must lie this far in front of the person's depth (the head's
+    #: at initialisation, the torso's while tracking)
+    one_view_front_m: float = 0.1
+    #: and its metric radius within these fractions of the body height (a hand's)
+    one_view_radius_h: tuple[float, float] = (0.017, 0.04)
     window_front_m: float = 0.25
     window_behind_m: float = 0.5
 

@@ -30,6 +30,7 @@ from bimimic.tracking.blobs import (
     hands_for_head,
     initial_assignment,
     match_stereo_blobs,
+    one_view_pairs,
     refine_stereo_depth,
 )
 from bimimic.tracking.contour import (
@@ -947,6 +948,8 @@ class BodyTracker:
                 continue
             bg_skin = self._static_skin if cam == 0 else None
             for k in assignment.values():
+                if index[k] < 0:  # a one-view pair: no blob of its own in this view
+                    continue
                 x, y, w, h = b.boxes[index[k]]
                 around = slice(max(0, y - 4), y + h + 4), slice(max(0, x - 4), x + w + 4)
                 p[around] = 0.0
@@ -1193,6 +1196,13 @@ class BodyTracker:
         obs = match_stereo_blobs(self.track_rig, bl, br, so, expected, window)
         if so.refine_depth and len(obs):
             obs = refine_stereo_depth(self.track_rig, obs, bl, br, greys, masks, so)
+        if so.one_view and window is not None:
+            person_z = window[1] - so.window_behind_m  # the depth the window was made for
+            depths = (window[0], person_z - so.one_view_front_m)
+            radius = tuple(f * self.body.height_m for f in so.one_view_radius_h)
+            obs = obs.concat(
+                one_view_pairs(self.track_rig, bl, br, greys, masks, obs, depths, so, radius)
+            )
         return obs
 
     def _resample(self, parts: np.ndarray, beta: float) -> None:
