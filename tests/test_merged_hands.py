@@ -121,10 +121,16 @@ def test_bad_new_options_are_clear_errors():
         ({"filter": {"particles": 200.5}}, "particles must be int"),
         ({"filter": {"particles": True}}, "particles must be int"),
         ({"likelihood": {"sigma_d": "0.1"}}, "sigma_d must be float"),
+        ({"stereo": {"one_view": "yes"}}, "one_view must be bool"),
+        ({"stereo": {"one_view_radius_h": 0.5}}, "one_view_radius_h must be two numbers"),
+        ({"stereo": {"one_view_radius_h": [0.04, 0.02]}}, "one_view_radius_h must be two"),
+        ({"stereo": {"one_view_min_growth": 0}}, "one_view_min_growth must be > 0"),
     ):
         with pytest.raises(ValueError, match=msg):
             TrackerOptions.from_dict(bad)
     ok = TrackerOptions.from_dict({"identity": {"head_radius_h": [0.04, 0.09]}})
     assert tuple(ok.identity.head_radius_h) == (0.04, 0.09)
+    ok = TrackerOptions.from_dict({"stereo": {"one_view_radius_h": [0.02, 0.05]}})
+    assert ok.stereo.one_view_radius_h == (0.02, 0.05)
     # an int where a float is expected is fine (TOML writes 1 for 1.0)
     assert TrackerOptions.from_dict({"likelihood": {"sigma_d": 1}}).likelihood.sigma_d == 1
