@@ -12,7 +12,7 @@ from bimimic.tracking.blobs import (
     IdentityTracker,
     initial_assignment,
     match_stereo_blobs,
-    ncc_shift,
+    ncc_peak,
     refine_stereo_depth,
 )
 from bimimic.tracking.options import SkinOptions
@@ -105,7 +105,7 @@ def test_blobs_at_projected_hands_and_triangulation(plain_recording) -> None:
     assert np.median(depth_err) < 0.2
 
 
-def test_ncc_shift_recovers_subpixel_translation() -> None:
+def test_ncc_peak_recovers_subpixel_translation() -> None:
     """A textured patch shifted by a known sub-pixel amount (cv2.warpAffine) is found to 0.1 px."""
     rng = np.random.default_rng(3)
     left = cv2.GaussianBlur(rng.integers(0, 256, (120, 200), dtype=np.uint8), (7, 7), 2.0)
@@ -113,10 +113,11 @@ def test_ncc_shift_recovers_subpixel_translation() -> None:
         M = np.float32([[1, 0, shift[0]], [0, 1, shift[1]]])
         right = cv2.warpAffine(left, M, (200, 120), flags=cv2.INTER_CUBIC)
         box = np.array([80, 40, 40, 35])
-        got = ncc_shift(left, right, box, np.array([0.0, 0.0]), search_px=10, rows_px=3)
+        got, score = ncc_peak(left, right, box, np.array([0.0, 0.0]), search_px=10, rows_px=3)
         np.testing.assert_allclose(got, shift, atol=0.1)
+        assert score > 0.95  # a copy, shifted: the NCC at the peak is near 1
     flat = np.full((120, 200), 128, np.uint8)
-    assert ncc_shift(flat, flat, box, np.zeros(2)) is None  # nothing to correlate
+    assert ncc_peak(flat, flat, box, np.zeros(2)) is None  # nothing to correlate
 
 
 def test_refined_depth_beats_centroids(plain_recording) -> None:

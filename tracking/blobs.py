@@ -409,27 +409,6 @@ def _parabola_peak(a: float, b: float, c: float) -> float:
     return 0.0 if den >= 0.0 else float(np.clip(0.5 * (a - c) / den, -0.5, 0.5))
 
 
-def ncc_shift(
-    left: np.ndarray,
-    right: np.ndarray,
-    box: np.ndarray,
-    start: np.ndarray,
-    search_px: int = 12,
-    rows_px: int = 4,
-    pad: int = 3,
-) -> np.ndarray | None:
-    """Sub-pixel shift (du, dv) of a left image patch in the right image (NCC + parabola).
-
-    The patch is the blob's bounding box ``box`` (x, y, w, h) widened by ``pad``;
-    it is searched within +-``search_px`` along the rows and +-``rows_px``
-    across them around the shift ``start`` (the blob centroids' difference:
-    the rig is nearly row-aligned, so the epipolar line stays inside the
-    strip).  None where the strip leaves the image or the patch is flat.
-    """
-    found = ncc_peak(left, right, box, start, search_px, rows_px, pad)
-    return None if found is None else found[0]
-
-
 def ncc_peak(
     left: np.ndarray,
     right: np.ndarray,
@@ -441,11 +420,17 @@ def ncc_peak(
     clip: bool = False,
     mask: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float] | None:
-    """:func:`ncc_shift` and the NCC at its peak.
+    """Sub-pixel shift (du, dv) of a left image patch in the right image, and its NCC.
 
-    ``clip``: a strip that leaves the image along the rows is cut to it
-    (None only where nothing is left).  ``mask`` (H, W) of the left image:
-    only its pixels, widened by ``pad``, are compared.
+    The patch is the blob's bounding box ``box`` (x, y, w, h) widened by ``pad``;
+    it is searched within +-``search_px`` along the rows and +-``rows_px``
+    across them around the shift ``start`` (the blob centroids' difference:
+    the rig is nearly row-aligned, so the epipolar line stays inside the
+    strip); the peak is refined by a parabola.  None where the strip leaves
+    the image or the patch is flat.  ``clip``: a strip that leaves the image
+    along the rows is cut to it instead (None only where nothing is left).
+    ``mask`` (H, W) of the left image: only its pixels, widened by ``pad``,
+    are compared.
     """
     import cv2
 
@@ -511,9 +496,9 @@ def refine_stereo_depth(
     for k in range(len(obs)):
         box = left.boxes[obs.left_index[k]]
         for m, (L, R) in enumerate((masks, images)):
-            s = ncc_shift(L, R, box, starts[k], opts.refine_search_px, opts.refine_rows_px)
-            if s is not None:
-                shifts[m, k] = s
+            found = ncc_peak(L, R, box, starts[k], opts.refine_search_px, opts.refine_rows_px)
+            if found is not None:
+                shifts[m, k] = found[0]
     # NaN shifts triangulate to NaN: that pair keeps its centroids' point
     refined = triangulate(rig, np.tile(uvl, (2, 1)), (uvl[None] + shifts).reshape(-1, 2))
     cands = np.stack([obs.points, *refined.reshape(2, len(obs), 3)])  # (3, K, 3)
