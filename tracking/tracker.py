@@ -694,8 +694,11 @@ class BodyTracker:
             if x1 <= x0 or y1 <= y0:
                 continue
             z = float(shoulder[2])
-            # a hand's area at the shoulder's depth: most of it must be seen nearer
-            min_px = max(20, int(0.3 * L["hand"] * 2 * L["hand_radius"] * (f / z) ** 2))
+            # 15 % of a hand's box (length x width) at the shoulder's depth must be
+            # seen nearer: the region of background skin often holds only part of
+            # the hand (seed 15 unscrewing_04: 443-455 px of it at frames 1-12,
+            # where 30 % asked for 781, and the hand stayed unseen until frame 13)
+            min_px = max(20, int(0.15 * L["hand"] * 2 * L["hand_radius"] * (f / z) ** 2))
             n, _, stats, _ = cv2.connectedComponentsWithStats(
                 static[y0:y1, x0:x1].astype(np.uint8), connectivity=8
             )
