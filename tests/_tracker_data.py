@@ -19,6 +19,8 @@ def make_recording(
     frames: int = 30,
     start: int = 0,
     box_behind: str | None = None,
+    box_kind: str = "wood",
+    box_seed: int | None = None,
     **opts,
 ) -> Path:
     """Write frames ``start .. start+frames-1`` of a natural-speed synthetic demonstration.
@@ -26,8 +28,10 @@ def make_recording(
     The task keeps its natural duration (hands move at most ~2.5 cm per
     frame at 30 Hz); only the first frames are rendered, to keep tests fast.
     The ground-truth files hold the same frames.  ``box_behind`` ("left" or
-    "right"): a skin-coloured wooden board (45 x 35 cm) stands 0.8 m behind
-    that hand's first position, so the hand is seen in front of it.
+    "right"): a skin-coloured board (45 x 35 cm) stands 0.8 m behind that
+    hand's first position, so the hand is seen in front of it; ``box_kind``
+    is its texture ("wood" or "cardboard", ``datasets.scene``), drawn with
+    ``box_seed`` (default ``seed``).
     """
     from bimimic.capture.writer import RecordingWriter
     from bimimic.datasets.scene import paste_skin_rectangle
@@ -53,8 +57,8 @@ def make_recording(
             demo.rig,
             centre,
             (0.45, 0.35),
-            "wood",
-            np.random.default_rng(seed),
+            box_kind,
+            np.random.default_rng(seed if box_seed is None else box_seed),
         )
     frames_it = render_frames(demo, renderer)
     meta = recording_meta(demo)

@@ -476,6 +476,39 @@ def test_a_hand_before_a_skin_coloured_board_is_found_by_its_disparity(tmp_path:
     assert max(_board_late_errors(tmp_path, True)) < 0.1
 
 
+def test_a_hand_touching_a_skin_coloured_box_at_the_start_is_found_in_the_persons_colours(
+    tmp_path: Path,
+) -> None:
+    """The right hand starts in front of a cardboard box in IVT's skin range: one blob with
+    it, too large for a hand, so the first look misses it and all of it starts as static
+    background.  In the person's own colours, learnt from the face, the box drops out and
+    the hand is found on the first frame (measured 0.05-0.06 m over frames 0-9 under seeds
+    0-2); without that second look the arm is left to chance until the static layer finds
+    the hand (0.19-0.47 m)."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(
+        tmp_path / "box",
+        frames=10,
+        objects=False,
+        box_behind="right",
+        box_kind="cardboard",
+        box_seed=1,
+    )
+    rec = open_recording(folder)
+    err = {}
+    for look in (True, False):
+        opts = TrackerOptions.from_dict(
+            {"identity": {"person_skin_look": look}, "filter": {"particles": 150, "layers": 1}}
+        )
+        err[look] = [
+            float(np.nanmean(_hand_errors(track_recording(rec, opts, seed=s), folder)["right"]))
+            for s in (0, 1)
+        ]
+    assert min(err[False]) > 0.15  # the control: the scene hides the hand at the start
+    assert max(err[True]) < 0.08
+
+
 def test_short_recording_within_the_targets(rec_folder: Path, tracked) -> None:
     """The issue's targets on this 40-frame recording: mean hand error <= 25 mm and
     shoulder / elbow MAE <= 5 deg (over 3 tracker seeds; no swaps: the test above).  Measured

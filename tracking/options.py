@@ -107,6 +107,10 @@ class IdentityOptions:
     #: 2-3 distance-transform cores are cut and the head looked for again (a
     #: skin-coloured poster touching the face)
     split_at_start: bool = True
+    #: at initialisation, hands not found are looked for again in the person's
+    #: own skin colours, once the face has given them (a hand touching a
+    #: skin-coloured box is one blob with it in the default range)
+    person_skin_look: bool = True
     #: the metric radius (a disc of the blob's area) of a face with neck, / H
     head_radius_h: tuple[float, float] = (0.045, 0.08)
     #: depth noise (Kalman measurement) of a piece left of the cut-out face:

@@ -754,6 +754,52 @@ class BodyTracker:
         )
         return obs, hands, True
 
+    def _hands_in_person_skin(
+        self, left, right, obs: StereoBlobs, assignment: dict[str, int], missing: list[str]
+    ) -> tuple[StereoBlobs, dict[str, int]] | None:
+        """Hands the first look missed, looked for again in this person's skin colours.
+
+        The first frame is segmented with the default skin range: a hand
+        touching a skin-coloured box is one blob with it, too large for a
+        hand, and, not picked, all of it starts as static background, so the
+        hand stays unseen until the static layer finds it.  Once the face
+        has given the person's own colours the box often drops out and the
+        hand is a blob of its own: the missing hands are taken from pairs of
+        those (on their side of the head, within reach, not behind, as at the
+        first look, and 12 cm or more from the hands found), and their blobs
+        leave the static map.  Returns the pairs with the new ones appended
+        and the assignment (None: none found).
+        """
+        o = self.opts
+        person_masks, person_blobs = [], []
+        for k, img in enumerate((left, right)):
+            m = skin_mask(img, o.skin, self._skin, self._face_box(k))
+            person_masks.append(m)
+            person_blobs.append(find_blobs(m, o.skin))
+        head = obs.subset(np.arange(len(obs)) == assignment["head"])
+        window = self._depth_window(float(head.points[0, 2]))
+        pairs = self._stereo(*person_blobs, self._greys, tuple(person_masks), None, window)
+        found = hands_for_head(
+            pairs.concat(head), len(pairs), self.body.height_m, o.identity.max_hand_elongation
+        )
+        taken = [obs.points[assignment[a]] for a in ARMS if a in assignment]
+        new = {}
+        for arm in missing:
+            k = found.get(arm)
+            if k is None:
+                continue
+            if any(np.linalg.norm(pairs.points[k] - p) < o.identity.acquire_apart_m for p in taken):
+                continue
+            new[arm] = k
+        if not new:
+            return None
+        self._release_blobs(tuple(person_blobs), pairs, new)
+        keep = np.array(list(new.values()), dtype=np.intp)
+        assignment = dict(assignment)
+        for j, arm in enumerate(new):
+            assignment[arm] = len(obs) + j
+        return obs.concat(pairs.subset(keep)), assignment
+
     def _first_look(self, bl, br, masks, obs) -> tuple[StereoBlobs, dict[str, int]]:
         """Head and hands with no history; paired again where the head says the person is."""
         assignment = initial_assignment(obs, self.body.height_m)
@@ -1019,6 +1065,12 @@ class BodyTracker:
             self._release_blobs((bl, br), obs, whole)
             if self.opts.skin.person:
                 self._skin = self._learn_person_skin(left, masks[0])
+                missing = [a for a in ARMS if a not in assignment]
+                if missing and self.opts.identity.person_skin_look:
+                    more = self._hands_in_person_skin(left, right, obs, assignment, missing)
+                    if more is not None:
+                        obs, assignment = more
+                        self._start(obs, assignment)
             observed = {
                 n: obs.points[k].copy() if n in assignment else None
                 for n, k in [(n, assignment.get(n)) for n in ("head", "left", "right")]
