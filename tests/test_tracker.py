@@ -530,3 +530,39 @@ def test_short_recording_within_the_targets(rec_folder: Path, tracked) -> None:
     assert np.mean(hand) <= 0.025 and max(hand) < 0.03
     mae = np.nanmean(np.concatenate(angles), axis=0)  # per joint, theta3..theta6
     assert np.all(mae <= 5.0), mae
+
+
+def test_the_first_look_releases_only_the_persons_colours_of_its_blobs(rec_folder: Path) -> None:
+    """A hand's blob at initialisation that holds part of a skin-coloured box leaves the
+    static map only where it has the person's colours: the box's part stays background.
+    Without person masks the whole box (+4 px) is released, as before."""
+    from bimimic.capture.recording import open_recording
+    from bimimic.tracking.blobs import StereoBlobs
+    from bimimic.tracking.skin import Blobs
+    from bimimic.tracking.tracker import BodyTracker
+
+    rec = open_recording(rec_folder)
+    w, h = rec.rig.left.size
+    blob = Blobs(np.array([[120.0, 110.0]]), np.array([2000.0]), np.array([[100, 90, 40, 40]]))
+    obs = StereoBlobs(
+        np.zeros((1, 3)),
+        np.array([0]),
+        np.array([0]),
+        np.array([2000.0]),
+        np.zeros(1),
+        np.full(1, 0.05),
+        np.ones(1),
+    )
+    person = np.zeros((h, w), np.uint8)
+    person[90:130, 100:120] = 255  # the hand: the box's left half
+    for masks in (None, (person, person)):
+        tr = BodyTracker(rec.rig, rec.meta["body_height_m"], TrackerOptions(), 0, rec.fps)
+        tr._persist = [np.full((h, w), 90, np.uint16) for _ in range(2)]
+        tr._static_skin = np.ones((h, w), bool)
+        tr._release_blobs((blob, blob), obs, {"left": 0}, masks)
+        for cam in (0, 1):
+            assert np.all(tr._persist[cam][90:130, 100:120] == 0)  # the hand is released
+            box_part = tr._persist[cam][90:130, 121:140]
+            assert np.all(box_part == 0) if masks is None else np.all(box_part == 90)
+        assert tr._static_skin[100, 130] == (masks is not None)
+        assert tr._persist[0][200, 300] == 90  # outside the box nothing changes

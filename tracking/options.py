@@ -111,6 +111,9 @@ class IdentityOptions:
     #: own skin colours, once the face has given them (a hand touching a
     #: skin-coloured box is one blob with it in the default range)
     person_skin_look: bool = True
+    #: the blobs picked at initialisation leave the static map only where they
+    #: have the person's own colours (not the piece of a box a hand merged with)
+    release_person_skin: bool = True
     #: the metric radius (a disc of the blob's area) of a face with neck, / H
     head_radius_h: tuple[float, float] = (0.045, 0.08)
     #: depth noise (Kalman measurement) of a piece left of the cut-out face:

@@ -755,7 +755,11 @@ class BodyTracker:
         return obs, hands, True
 
     def _hands_in_person_skin(
-        self, left, right, obs: StereoBlobs, assignment: dict[str, int], missing: list[str]
+        self,
+        person_masks: tuple[np.ndarray, np.ndarray],
+        obs: StereoBlobs,
+        assignment: dict[str, int],
+        missing: list[str],
     ) -> tuple[StereoBlobs, dict[str, int]] | None:
         """Hands the first look missed, looked for again in this person's skin colours.
 
@@ -771,14 +775,10 @@ class BodyTracker:
         and the assignment (None: none found).
         """
         o = self.opts
-        person_masks, person_blobs = [], []
-        for k, img in enumerate((left, right)):
-            m = skin_mask(img, o.skin, self._skin, self._face_box(k))
-            person_masks.append(m)
-            person_blobs.append(find_blobs(m, o.skin))
+        person_blobs = [find_blobs(m, o.skin) for m in person_masks]
         head = obs.subset(np.arange(len(obs)) == assignment["head"])
         window = self._depth_window(float(head.points[0, 2]))
-        pairs = self._stereo(*person_blobs, self._greys, tuple(person_masks), None, window)
+        pairs = self._stereo(*person_blobs, self._greys, person_masks, None, window)
         found = hands_for_head(
             pairs.concat(head), len(pairs), self.body.height_m, o.identity.max_hand_elongation
         )
@@ -793,7 +793,7 @@ class BodyTracker:
             new[arm] = k
         if not new:
             return None
-        self._release_blobs(tuple(person_blobs), pairs, new)
+        self._release_blobs(tuple(person_blobs), pairs, new, person_masks)
         keep = np.array(list(new.values()), dtype=np.intp)
         assignment = dict(assignment)
         for j, arm in enumerate(new):
@@ -988,9 +988,20 @@ class BodyTracker:
                 p[y0:y1, x0:x1] = 0.0
 
     def _release_blobs(
-        self, blobs: tuple[Blobs, Blobs], obs: StereoBlobs, assignment: dict[str, int]
+        self,
+        blobs: tuple[Blobs, Blobs],
+        obs: StereoBlobs,
+        assignment: dict[str, int],
+        person_masks: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
-        """Un-mark as background the image boxes of the blobs the initialisation assigned."""
+        """Un-mark as background the image boxes of the blobs the initialisation assigned.
+
+        With ``person_masks`` (each view's skin in the person's own colours)
+        only their pixels: a hand's blob merged with a skin-coloured box holds
+        part of the box, which would otherwise be the hand's skin from then
+        on, and, kept as the person's near the estimated hand, pull it onto
+        the box frame by frame.
+        """
         for cam, (b, index) in enumerate(((blobs[0], obs.left_index), (blobs[1], obs.right_index))):
             p = self._persist[cam]
             if p is None:
@@ -1001,9 +1012,10 @@ class BodyTracker:
                     continue
                 x, y, w, h = b.boxes[index[k]]
                 around = slice(max(0, y - 4), y + h + 4), slice(max(0, x - 4), x + w + 4)
-                p[around] = 0.0
+                sel = slice(None) if person_masks is None else person_masks[cam][around] > 0
+                p[around][sel] = 0
                 if bg_skin is not None:
-                    bg_skin[around] = False
+                    bg_skin[around][sel] = False
 
     def step(self, index: int, t: float, left: np.ndarray, right: np.ndarray) -> FrameResult:
         """Track one frame pair."""
@@ -1062,15 +1074,23 @@ class BodyTracker:
                 return self._empty_result(index, t, (bl, br), obs, masks)
             self._start(obs, assignment)
             whole = {n: k for n, k in assignment.items() if not (head_from_cut and n == "head")}
-            self._release_blobs((bl, br), obs, whole)
+            person_masks = None
             if self.opts.skin.person:
                 self._skin = self._learn_person_skin(left, masks[0])
-                missing = [a for a in ARMS if a not in assignment]
-                if missing and self.opts.identity.person_skin_look:
-                    more = self._hands_in_person_skin(left, right, obs, assignment, missing)
-                    if more is not None:
-                        obs, assignment = more
-                        self._start(obs, assignment)
+                if self._skin is not self.opts.skin:
+                    person_masks = tuple(
+                        skin_mask(img, self.opts.skin, self._skin, self._face_box(k))
+                        for k, img in enumerate((left, right))
+                    )
+            io = self.opts.identity
+            keep = person_masks if io.release_person_skin else None
+            self._release_blobs((bl, br), obs, whole, keep)
+            missing = [a for a in ARMS if a not in assignment]
+            if person_masks is not None and missing and io.person_skin_look:
+                more = self._hands_in_person_skin(person_masks, obs, assignment, missing)
+                if more is not None:
+                    obs, assignment = more
+                    self._start(obs, assignment)
             observed = {
                 n: obs.points[k].copy() if n in assignment else None
                 for n, k in [(n, assignment.get(n)) for n in ("head", "left", "right")]
