@@ -1083,8 +1083,8 @@ class BodyTracker:
                         for k, img in enumerate((left, right))
                     )
             io = self.opts.identity
-            keep = person_masks if io.release_person_skin else None
-            self._release_blobs((bl, br), obs, whole, keep)
+            released_in = person_masks if io.release_person_skin else None
+            self._release_blobs((bl, br), obs, whole, released_in)
             missing = [a for a in ARMS if a not in assignment]
             if person_masks is not None and missing and io.person_skin_look:
                 more = self._hands_in_person_skin(person_masks, obs, assignment, missing)
