@@ -32,6 +32,12 @@ def _best(fn, repeat: int) -> float:
     return min(timeit.repeat(fn, number=1, repeat=repeat))
 
 
+def _versus(reference, fast, repeat: int) -> tuple[float, float, float]:
+    """(largest |difference| of the results, best time of the reference, of the fast one)."""
+    diff = float(np.abs(reference() - fast()).max())  # also the numba warm-up
+    return diff, _best(reference, repeat), _best(fast, repeat)
+
+
 def _silhouette_per_sample(start, end, r_start, r_end, centre, samples):
     """The reference: the offset direction axis x (p - centre) at every sample p."""
     t = (np.arange(samples) + 0.5) / samples
@@ -66,12 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     image = rng.integers(0, 256, (rig.left.size[1], rig.left.size[0]), dtype=np.uint8)
     X = rng.uniform([-0.6, -0.6, 1.6], [0.6, 0.6, 2.4], (args.particles, args.points, 3))
 
-    ref = bilinear_lookup(image, project_points(view, X))
-    ours = sample_image(view, image, X)  # also the numba warm-up
-    max_diff = float(np.abs(ref - ours).max())
-
-    t_numpy = _best(lambda: bilinear_lookup(image, project_points(view, X)), args.repeat)
-    t_numba = _best(lambda: sample_image(view, image, X), args.repeat)
+    max_diff, t_numpy, t_numba = _versus(
+        lambda: bilinear_lookup(image, project_points(view, X)),
+        lambda: sample_image(view, image, X),
+        args.repeat,
+    )
     out = {
         "benchmark": "contour_sampling",
         "particles": args.particles,
@@ -91,9 +96,9 @@ def main(argv: list[str] | None = None) -> int:
     r0, r1 = rng.uniform(0.03, 0.1, 8), rng.uniform(0.03, 0.1, 8)
     centre = np.array([0.05, 0.0, 0.0])
     sil_args = (start, end, r0, r1, centre, 5)
-    sil_diff = float(np.abs(silhouette_points(*sil_args) - _silhouette_per_sample(*sil_args)).max())
-    t_ref = _best(lambda: _silhouette_per_sample(*sil_args), args.repeat)
-    t_sil = _best(lambda: silhouette_points(*sil_args), args.repeat)
+    sil_diff, t_ref, t_sil = _versus(
+        lambda: _silhouette_per_sample(*sil_args), lambda: silhouette_points(*sil_args), args.repeat
+    )
     out.update(
         {
             "silhouette_per_sample_ms": round(1000 * t_ref, 3),
