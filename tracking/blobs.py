@@ -544,18 +544,25 @@ def one_view_pairs(
     merged with the background lie 0.08-0.41 m in front of it.
     """
     opts = opts or StereoMatchOptions()
-    found: list[tuple[int, int, np.ndarray, np.ndarray, float]] = []
+    found: list[tuple[int, int, np.ndarray, np.ndarray, float, np.ndarray]] = []
     near, far = min(depths), max(depths)
+    focal = float(np.sqrt(rig.left.K[0, 0] * rig.left.K[1, 1]))
     for side, (own, other) in enumerate(((left, right), (right, left))):
-        taken = set((obs.left_index if side == 0 else obs.right_index).tolist())
+        taken = np.isin(np.arange(len(own)), obs.left_index if side == 0 else obs.right_index)
+        # the point will lie within (near, far): a blob whose radius there cannot be
+        # a hand's is not searched for
+        r_px = np.sqrt(own.areas / np.pi)
+        candidate = (
+            ~taken
+            & (own.areas >= opts.one_view_min_area_px)
+            & (_elongation(own.boxes) <= opts.one_view_max_elongation)
+            & (r_px * far / focal >= radius_m[0])
+            & (r_px * near / focal <= radius_m[1])
+        )
         sign = 1.0 if side == 0 else -1.0
         src, dst = (images[0], images[1]) if side == 0 else (images[1], images[0])
         msrc, mdst = (masks[0], masks[1]) if side == 0 else (masks[1], masks[0])
-        for k in range(len(own)):
-            if k in taken or own.areas[k] < opts.one_view_min_area_px:
-                continue
-            if _elongation(own.boxes[k : k + 1])[0] > opts.one_view_max_elongation:
-                continue
+        for k in np.flatnonzero(candidate):
             uv = own.centroids[k]
             # searched out to the farthest depth, so that skin of the background,
             # whose true match lies behind the person, is not taken at a
@@ -600,7 +607,7 @@ def one_view_pairs(
             if not inside.any():
                 continue
             uvl, uvr = (uv, c) if side == 0 else (c, uv)
-            found.append((side, k, uvl, uvr, float(own.areas[k])))
+            found.append((side, int(k), uvl, uvr, float(own.areas[k]), own.boxes[k]))
     if not found:
         return StereoBlobs.empty()
     X = triangulate(rig, np.array([f[2] for f in found]), np.array([f[3] for f in found]))
@@ -608,8 +615,7 @@ def one_view_pairs(
     sides = np.array([f[0] for f in found])
     ks = np.array([f[1] for f in found], dtype=np.intp)
     areas = np.array([f[4] for f in found])
-    boxes = np.stack([(left if s == 0 else right).boxes[k] for s, k in zip(sides, ks, strict=True)])
-    focal = float(np.sqrt(rig.left.K[0, 0] * rig.left.K[1, 1]))
+    boxes = np.stack([f[5] for f in found])
     out = StereoBlobs(
         points=X,
         left_index=np.where(sides == 0, ks, -1).astype(np.intp),
