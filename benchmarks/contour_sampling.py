@@ -14,6 +14,10 @@ direction per limb, axis x (start - centre)) against the same
 points with ``np.cross`` at every sample, for 200 particles x 8 limbs x 5
 samples per edge (the default).
 
+And what the likelihood calls: each limb's mean gradient on its contour,
+``cone_contour_means`` (the points and the look-up in one numba loop)
+against ``sample_image(silhouette_points(...)).mean(...)`` on the same limbs.
+
 Run: .venv/bin/python benchmarks/contour_sampling.py [--particles 200] [--points 180] [--repeat 20]
 The last line printed is one JSON object.
 """
@@ -55,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     from bimimic.tracking.contour import (
         ViewGeometry,
         bilinear_lookup,
+        cone_contour_means,
         project_points,
         sample_image,
         silhouette_points,
@@ -111,6 +116,27 @@ def main(argv: list[str] | None = None) -> int:
         f"silhouette points, {args.particles} particles x 8 limbs x 10: per-sample np.cross "
         f"{out['silhouette_per_sample_ms']} ms, one direction per limb {out['silhouette_ms']} ms "
         f"-> {out['speedup_silhouette']}x (max |difference| {sil_diff:.1e})"
+    )
+    limbs = (start, end, r0, r1)
+    mean_diff, t_two, t_fused = _versus(
+        lambda: sample_image(view, image, silhouette_points(*limbs, view.centre, 5)).mean(
+            axis=2, dtype=np.float64
+        ),
+        lambda: cone_contour_means(view, image, *limbs, 5),
+        args.repeat,
+    )
+    out.update(
+        {
+            "contour_means_two_steps_ms": round(1000 * t_two, 3),
+            "contour_means_fused_ms": round(1000 * t_fused, 3),
+            "speedup_contour_means": round(t_two / t_fused, 2),
+            "contour_means_max_abs_difference": mean_diff,
+        }
+    )
+    print(
+        f"limb contour means, {args.particles} particles x 8 limbs: points then sample_image "
+        f"{out['contour_means_two_steps_ms']} ms, fused {out['contour_means_fused_ms']} ms "
+        f"-> {out['speedup_contour_means']}x (max |difference| {mean_diff:.1e})"
     )
     print(json.dumps(out))
     return 0

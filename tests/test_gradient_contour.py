@@ -12,8 +12,11 @@ from bimimic.calibration.rig import default_rig, project
 from bimimic.tracking.contour import (
     ViewGeometry,
     bilinear_lookup,
+    cone_contour_means,
     project_points,
     silhouette_points,
+    sphere_contour_means,
+    sphere_outline,
 )
 from bimimic.tracking.gradient import gradient_image
 from bimimic.tracking.options import GradientOptions
@@ -88,6 +91,52 @@ def test_silhouette_points_graze_the_cylinder() -> None:
     n /= np.linalg.norm(n, axis=-1, keepdims=True)
     np.testing.assert_allclose(X[:, :, :6], p + 0.04 * n, atol=1e-12)
     np.testing.assert_allclose(X[:, :, 6:], p - 0.04 * n, atol=1e-12)
+
+
+def test_fused_contour_means_equal_the_numpy_path() -> None:
+    """The numba loops equal numpy: points, OpenCV-model projection, bilinear look-up, mean.
+
+    On ARMAR-III's wide lens (strong distortion), with limbs partly behind
+    the camera or outside the image; the float image takes the numpy path.
+    """
+    from bimimic.calibration.rig import armar_wide_rig
+
+    rig = armar_wide_rig().in_left_frame()
+    view = ViewGeometry.of(rig.left, np.eye(3), np.zeros(3))
+    rng = np.random.default_rng(7)
+    image = rng.integers(0, 256, (rig.left.size[1], rig.left.size[0]), dtype=np.uint8)
+    start = rng.uniform([-1.5, -1.0, -0.2], [1.5, 1.0, 2.4], (50, 6, 3))
+    end = start + rng.normal(0.0, 0.3, start.shape)
+    r0, r1 = rng.uniform(0.03, 0.1, 6), rng.uniform(0.03, 0.1, 6)
+
+    def numpy_mean(X: np.ndarray) -> np.ndarray:
+        return bilinear_lookup(image, project_points(view, X)).mean(axis=-1, dtype=np.float64)
+
+    cones = cone_contour_means(view, image, start, end, r0, r1, 5)
+    ref = numpy_mean(silhouette_points(start, end, r0, r1, view.centre, 5))
+    assert 0.05 < (ref > 0).mean() < 0.95  # some limbs outside the image or behind the camera
+    np.testing.assert_allclose(cones, ref, atol=1e-6)
+    spheres = sphere_contour_means(view, image, start[:, 0], 0.1, 10)
+    np.testing.assert_allclose(
+        spheres, numpy_mean(sphere_outline(start[:, 0], 0.1, view.centre, 10)), atol=1e-6
+    )
+    as_float = cone_contour_means(view, image.astype(np.float32) / 255, start, end, r0, r1, 5)
+    np.testing.assert_allclose(as_float, cones, atol=1e-6)
+
+
+def test_sphere_outline_is_the_tangent_circle() -> None:
+    """Outline points: at the radius from the centre, on the circle facing the camera.
+
+    That circle is the true outline to first order in r / distance.
+    """
+    rng = np.random.default_rng(8)
+    c = rng.normal([0.0, 0.0, 2.0], 0.3, (5, 3))
+    C = np.array([0.1, -0.05, 0.0])
+    X = sphere_outline(c, 0.1, C, 12)
+    np.testing.assert_allclose(np.linalg.norm(X - c[:, None], axis=-1), 0.1, rtol=1e-12)
+    # perpendicular to the view direction (the exact tangent circle lies r^2/d nearer)
+    v = (c - C) / np.linalg.norm(c - C, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.einsum("pnk,pk->pn", X - c[:, None], v), 0.0, atol=1e-12)
 
 
 def test_projection_matches_opencv() -> None:

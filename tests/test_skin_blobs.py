@@ -353,3 +353,25 @@ def test_a_restarted_hand_never_takes_a_point_beside_the_tracked_hand():
     assert out[0.12]["left"] is None  # barred: no left hand rather than a swap
     for o in out.values():
         assert np.linalg.norm(o["right"] - right) < 0.01
+
+
+def test_components_equal_opencvs_default_labelling(plain_recording) -> None:
+    """Grana's labelling (the fast one) gives the default's labels, stats and centroids.
+
+    On skin masks of rendered frames, and on a random mask of many small
+    blobs that touch diagonally (8-connectivity's hard case).
+    """
+    from bimimic.capture.recording import open_recording
+    from bimimic.tracking.skin import components
+
+    rec = open_recording(plain_recording)
+    masks = [skin_mask(rec.frame(i)[k]) for i in (0, 9, 19) for k in (0, 1)]
+    rng = np.random.default_rng(5)
+    masks.append(np.where(rng.random((120, 160)) < 0.45, 255, 0).astype(np.uint8))
+    for mask in masks:
+        n, labels, stats, cents = components(mask)
+        ref = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        assert n == ref[0] and n > 2
+        np.testing.assert_array_equal(labels, ref[1])
+        np.testing.assert_array_equal(stats, ref[2])
+        np.testing.assert_array_equal(cents, ref[3])

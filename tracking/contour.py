@@ -28,38 +28,110 @@ except ImportError:  # pragma: no cover - numba is a declared dependency
     numba = None
 
 
-def _sample_kernel(X, R, t, K, d, image, out):  # pragma: no cover - compiled
+def _sample_at(x0, x1, x2, R, t, K, d, image):  # pragma: no cover - compiled
+    """One tracking-frame point's bilinear image value in [0, 1]; 0 behind or outside."""
     h, w = image.shape
     k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d[:12]
+    x = R[0, 0] * x0 + R[0, 1] * x1 + R[0, 2] * x2 + t[0]
+    y = R[1, 0] * x0 + R[1, 1] * x1 + R[1, 2] * x2 + t[1]
+    z = R[2, 0] * x0 + R[2, 1] * x1 + R[2, 2] * x2 + t[2]
+    if not z > 1e-9:  # behind the camera, or NaN
+        return 0.0
+    xd, yd = _distort(x / z, y / z, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)
+    u = K[0, 0] * xd + K[0, 1] * yd + K[0, 2]
+    v = K[1, 1] * yd + K[1, 2]
+    if not (u >= 0.0 and v >= 0.0 and u <= w - 1.001 and v <= h - 1.001):
+        return 0.0
+    u0 = int(u)
+    v0 = int(v)
+    fu = u - u0
+    fv = v - v0
+    a = float(image[v0, u0])
+    b = float(image[v0, u0 + 1])
+    c = float(image[v0 + 1, u0])
+    e = float(image[v0 + 1, u0 + 1])
+    top = a + (b - a) * fu
+    bot = c + (e - c) * fu
+    return (top + (bot - top) * fv) / 255.0
+
+
+def _sample_kernel(X, R, t, K, d, image, out):  # pragma: no cover - compiled
     for n in range(X.shape[0]):
-        x = R[0, 0] * X[n, 0] + R[0, 1] * X[n, 1] + R[0, 2] * X[n, 2] + t[0]
-        y = R[1, 0] * X[n, 0] + R[1, 1] * X[n, 1] + R[1, 2] * X[n, 2] + t[1]
-        z = R[2, 0] * X[n, 0] + R[2, 1] * X[n, 1] + R[2, 2] * X[n, 2] + t[2]
-        if not z > 1e-9:  # behind the camera, or NaN
-            out[n] = 0.0
-            continue
-        xd, yd = _distort(x / z, y / z, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)
-        u = K[0, 0] * xd + K[0, 1] * yd + K[0, 2]
-        v = K[1, 1] * yd + K[1, 2]
-        if not (u >= 0.0 and v >= 0.0 and u <= w - 1.001 and v <= h - 1.001):
-            out[n] = 0.0
-            continue
-        u0 = int(u)
-        v0 = int(v)
-        fu = u - u0
-        fv = v - v0
-        a = float(image[v0, u0])
-        b = float(image[v0, u0 + 1])
-        c = float(image[v0 + 1, u0])
-        e = float(image[v0 + 1, u0 + 1])
-        top = a + (b - a) * fu
-        bot = c + (e - c) * fu
-        out[n] = (top + (bot - top) * fv) / 255.0
+        out[n] = _sample_at(X[n, 0], X[n, 1], X[n, 2], R, t, K, d, image)
+
+
+def _cone_means_kernel(
+    start, end, r_start, r_end, centre, ts, R, t, K, d, image, out
+):  # pragma: no cover - compiled
+    """out[p, l] += mean image value on limb l's two silhouette lines (silhouette_points')."""
+    for p in range(start.shape[0]):
+        for j in range(start.shape[1]):
+            a0 = end[p, j, 0] - start[p, j, 0]
+            a1 = end[p, j, 1] - start[p, j, 1]
+            a2 = end[p, j, 2] - start[p, j, 2]
+            w0 = start[p, j, 0] - centre[0]
+            w1 = start[p, j, 1] - centre[1]
+            w2 = start[p, j, 2] - centre[2]
+            n0 = a1 * w2 - a2 * w1
+            n1 = a2 * w0 - a0 * w2
+            n2 = a0 * w1 - a1 * w0
+            norm = max(np.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
+            n0, n1, n2 = n0 / norm, n1 / norm, n2 / norm
+            acc = 0.0
+            for side in (1.0, -1.0):
+                for k in range(ts.shape[0]):
+                    f = ts[k]
+                    r = side * (r_start[j] + f * (r_end[j] - r_start[j]))
+                    acc += np.float32(
+                        _sample_at(
+                            start[p, j, 0] + f * a0 + r * n0,
+                            start[p, j, 1] + f * a1 + r * n1,
+                            start[p, j, 2] + f * a2 + r * n2,
+                            R,
+                            t,
+                            K,
+                            d,
+                            image,
+                        )
+                    )
+            out[p, j] += acc / (2 * ts.shape[0])
+
+
+def _sphere_means_kernel(
+    c, radius, centre, cos, sin, R, t, K, d, image, out
+):  # pragma: no cover - compiled
+    """out[p] += mean image value on the outline circle of sphere p (sphere_outline's)."""
+    for p in range(c.shape[0]):
+        v0, v1, v2 = c[p, 0] - centre[0], c[p, 1] - centre[1], c[p, 2] - centre[2]
+        nv = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        v0, v1, v2 = v0 / nv, v1 / nv, v2 / nv
+        a0, a2 = -v2, v0  # v x (0, 1, 0)
+        na = max(np.sqrt(a0 * a0 + a2 * a2), 1e-12)
+        a0, a2 = a0 / na, a2 / na
+        b0, b1, b2 = v1 * a2, v2 * a0 - v0 * a2, -v1 * a0  # v x a
+        acc = 0.0
+        for k in range(cos.shape[0]):
+            acc += np.float32(
+                _sample_at(
+                    c[p, 0] + radius * (cos[k] * a0 + sin[k] * b0),
+                    c[p, 1] + radius * (sin[k] * b1),
+                    c[p, 2] + radius * (cos[k] * a2 + sin[k] * b2),
+                    R,
+                    t,
+                    K,
+                    d,
+                    image,
+                )
+            )
+        out[p] += acc / cos.shape[0]
 
 
 if numba is not None:
     _distort = numba.njit(cache=True, nogil=True, inline="always")(brown_conrady)
+    _sample_at = numba.njit(cache=True, nogil=True, inline="always")(_sample_at)
     _sample_kernel = numba.njit(cache=True, nogil=True)(_sample_kernel)
+    _cone_means_kernel = numba.njit(cache=True, nogil=True)(_cone_means_kernel)
+    _sphere_means_kernel = numba.njit(cache=True, nogil=True)(_sphere_means_kernel)
 
 
 @dataclass(frozen=True)
@@ -136,17 +208,95 @@ def bilinear_lookup(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
     return (val * scale).reshape(uv.shape[:-1])
 
 
-def sample_image(view: ViewGeometry, image: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """Values in [0, 1] of a uint8 image at the projections of points X (..., 3); 0 outside."""
+def _kernel_args(view: ViewGeometry, image: np.ndarray) -> tuple | None:
+    """(R, t, K, distortion[14], image) for the numba kernels; None where numpy must do it."""
     d = np.zeros(14)
     dist = np.asarray(view.camera.dist, np.float64).ravel()
     d[: dist.size] = dist
     if numba is None or d[12] != 0.0 or d[13] != 0.0 or image.dtype != np.uint8:
+        return None  # no numba, a tilted sensor (tau_x, tau_y) or a float image
+    return view.R, view.t, view.camera.K, d, np.ascontiguousarray(image)
+
+
+def sample_image(view: ViewGeometry, image: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Values in [0, 1] of a uint8 image at the projections of points X (..., 3); 0 outside."""
+    args = _kernel_args(view, image)
+    if args is None:
         return bilinear_lookup(image, project_points(view, X))
     flat = np.ascontiguousarray(X.reshape(-1, 3), dtype=np.float64)
     out = np.empty(len(flat), np.float32)
-    _sample_kernel(flat, view.R, view.t, view.camera.K, d, np.ascontiguousarray(image), out)
+    _sample_kernel(flat, *args, out)
     return out.reshape(X.shape[:-1])
+
+
+def sphere_outline(c: np.ndarray, r: float, centre: np.ndarray, n: int) -> np.ndarray:
+    """(P, n, 3) points on the outline circle of spheres (P,3) of radius r seen from ``centre``."""
+    v = c - centre
+    v = v / np.linalg.norm(v, axis=1, keepdims=True)
+    a = np.cross(v, np.array([0.0, 1.0, 0.0]))
+    a /= np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-12)
+    b = np.cross(v, a)
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return c[:, None, :] + r * (
+        np.cos(ang)[None, :, None] * a[:, None, :] + np.sin(ang)[None, :, None] * b[:, None, :]
+    )
+
+
+def cone_contour_means(
+    view: ViewGeometry,
+    image: np.ndarray,
+    start: np.ndarray,
+    end: np.ndarray,
+    r_start: np.ndarray,
+    r_end: np.ndarray,
+    samples: int,
+) -> np.ndarray:
+    """(P, L) mean of ``image`` (uint8, as [0, 1]) on each limb's projected silhouette lines.
+
+    ``sample_image`` of :func:`silhouette_points`, averaged per limb, in one
+    numba loop that never builds the (P, L, 2 samples, 3) points.
+    """
+    args = _kernel_args(view, image)
+    if args is None:
+        X = silhouette_points(start, end, r_start, r_end, view.centre, samples)
+        return sample_image(view, image, X).mean(axis=2, dtype=np.float64)
+    out = np.zeros(start.shape[:2])
+    ts = (np.arange(samples) + 0.5) / samples
+    f64 = np.float64
+    _cone_means_kernel(
+        np.ascontiguousarray(start, f64),
+        np.ascontiguousarray(end, f64),
+        np.ascontiguousarray(r_start, f64),
+        np.ascontiguousarray(r_end, f64),
+        np.ascontiguousarray(view.centre, f64),
+        ts,
+        *args,
+        out,
+    )
+    return out
+
+
+def sphere_contour_means(
+    view: ViewGeometry, image: np.ndarray, c: np.ndarray, r: float, n: int
+) -> np.ndarray:
+    """(P,) mean of ``image`` (uint8, as [0, 1]) on the projected :func:`sphere_outline`, fused."""
+    args = _kernel_args(view, image)
+    if args is None:
+        return sample_image(view, image, sphere_outline(c, r, view.centre, n)).mean(
+            axis=1, dtype=np.float64
+        )
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    out = np.zeros(len(c))
+    _sphere_means_kernel(
+        np.ascontiguousarray(c, np.float64),
+        float(r),
+        np.ascontiguousarray(view.centre, np.float64),
+        np.cos(ang),
+        np.sin(ang),
+        *args,
+        out,
+    )
+    return out
 
 
 def contour_uv(
@@ -174,8 +324,7 @@ def gradient_scores(
     """(P, L) mean gradient on each limb's contour over all cameras (Sec. 4's (1/M_g) sum g_m)."""
     total = np.zeros(start.shape[:2])
     for view, g in zip(views, gradients, strict=True):
-        X = silhouette_points(start, end, r_start, r_end, view.centre, samples)
-        total += sample_image(view, g, X).mean(axis=2, dtype=np.float64)  # (P, L)
+        total += cone_contour_means(view, g, start, end, r_start, r_end, samples)
     return total / len(views)
 
 

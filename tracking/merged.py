@@ -14,6 +14,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from bimimic.tracking.skin import components
+
 
 def split_touching(
     mask: np.ndarray,
@@ -43,7 +45,7 @@ def split_touching(
     if x1 - x0 < 3 or y1 - y0 < 3:
         return None
     crop = (mask[y0:y1, x0:x1] > 0).astype(np.uint8)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(crop, connectivity=8)
+    n, labels, stats, _ = components(crop)
     out = None
     for k in range(1, n):
         if stats[k, cv2.CC_STAT_AREA] < min_area:
@@ -53,7 +55,7 @@ def split_touching(
         cores = None
         for fraction in core_fractions:
             c = (dist >= fraction * float(dist.max())).astype(np.uint8)
-            nc, c_labels, c_stats, _ = cv2.connectedComponentsWithStats(c, connectivity=8)
+            nc, c_labels, c_stats, _ = components(c)
             big = np.flatnonzero(c_stats[1:, cv2.CC_STAT_AREA] >= max(min_core_px, 1)) + 1
             if len(big) > max_parts:  # more cores than parts: not touching hands
                 break

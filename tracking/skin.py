@@ -91,10 +91,20 @@ def skin_mask(
     return mask
 
 
+def components(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """8-connected components of a binary uint8 mask: (n, labels, stats, centroids), as OpenCV's.
+
+    Grana's algorithm gives the same labels, stats and centroids as the
+    default (checked on 3300 skin masks of the tuning recordings), and with
+    stats it is ~3x faster on one core: 0.76 against 2.1 ms at 640x480.
+    """
+    return cv2.connectedComponentsWithStatsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_GRANA)
+
+
 def find_blobs(mask: np.ndarray, opts: SkinOptions | None = None) -> Blobs:
     """Connected components of a mask within the size limits, largest first."""
     opts = opts or SkinOptions()
-    n, _, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    n, _, stats, cents = components(mask)
     areas = stats[1:, cv2.CC_STAT_AREA]
     keep = np.flatnonzero((areas >= opts.min_area) & (areas <= opts.max_area)) + 1
     keep = keep[np.argsort(-stats[keep, cv2.CC_STAT_AREA], kind="stable")][: opts.max_blobs]

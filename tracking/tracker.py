@@ -38,7 +38,7 @@ from bimimic.tracking.contour import (
     contour_uv,
     gradient_scores,
     project_points,
-    sample_image,
+    sphere_contour_means,
 )
 from bimimic.tracking.depth_layers import nearer_layer
 from bimimic.tracking.fusion import arm_from_hand, reference_swivel
@@ -54,7 +54,7 @@ from bimimic.tracking.options import SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
 from bimimic.tracking.region import region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
-from bimimic.tracking.skin import Blobs, find_blobs, person_skin, skin_mask
+from bimimic.tracking.skin import Blobs, components, find_blobs, person_skin, skin_mask
 from bimimic.tracking.smoothing import smooth_runs
 
 #: px: the smallest blob cut apart at initialisation (a head at 4 m is ~2000 px)
@@ -296,8 +296,7 @@ class BodyTracker:
         spheres = np.zeros((len(start), len(self.spheres)))
         for view, g in zip(self.views, gradients, strict=True):
             for j, lb in enumerate(self.spheres):
-                X = _sphere_silhouette(pts[lb.start], lb.r_start, view.centre, 2 * S)
-                spheres[:, j] += sample_image(view, g, X).mean(axis=1, dtype=np.float64)
+                spheres[:, j] += sphere_contour_means(view, g, pts[lb.start], lb.r_start, 2 * S)
         cones = gradient_scores(self.views, gradients, start, end, *self.cone_r, S)
         return np.concatenate([cones, spheres / len(self.views)], axis=1)
 
@@ -699,9 +698,7 @@ class BodyTracker:
             # the hand (seed 15 unscrewing_04: 443-455 px of it at frames 1-12,
             # where 30 % asked for 781, and the hand stayed unseen until frame 13)
             min_px = max(20, int(0.15 * L["hand"] * 2 * L["hand_radius"] * (f / z) ** 2))
-            n, _, stats, _ = cv2.connectedComponentsWithStats(
-                static[y0:y1, x0:x1].astype(np.uint8), connectivity=8
-            )
+            n, _, stats, _ = components(static[y0:y1, x0:x1].astype(np.uint8))
             for bx, by, bw, bh, area in stats[1:]:
                 if area >= min_px:
                     box = (x0 + bx, y0 + by, x0 + bx + bw, y0 + by + bh)
@@ -1468,19 +1465,6 @@ class BodyTracker:
             best_loglik=best,
             masks=masks if self.collect_masks else None,
         )
-
-
-def _sphere_silhouette(c: np.ndarray, r: float, centre: np.ndarray, n: int) -> np.ndarray:
-    """(P, n, 3) points on the outline circle of spheres (P,3) seen from ``centre``."""
-    v = c - centre
-    v = v / np.linalg.norm(v, axis=1, keepdims=True)
-    a = np.cross(v, np.array([0.0, 1.0, 0.0]))
-    a /= np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-12)
-    b = np.cross(v, a)
-    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    return c[:, None, :] + r * (
-        np.cos(ang)[None, :, None] * a[:, None, :] + np.sin(ang)[None, :, None] * b[:, None, :]
-    )
 
 
 ProgressFn = Callable[[int], None]
