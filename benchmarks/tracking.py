@@ -95,11 +95,14 @@ def hand_errors(est: dict[str, np.ndarray], truth: dict[str, np.ndarray]) -> dic
 def score_recording(
     folder: Path, particles: int, layers: int, frames: int | None, seed: int, options: str = "{}"
 ):
+    import cv2
+
     from bimimic.capture.recording import open_recording
     from bimimic.motion_csv import read_hand_pose_csv, read_joint_position_csv
     from bimimic.tracking.options import TrackerOptions
     from bimimic.tracking.tracker import track_recording
 
+    cv2.setNumThreads(1)  # OpenCV's own thread pool too: fps is a one-core figure
     rec = open_recording(folder)
     T = rec.n_frames if frames is None else min(frames, rec.n_frames)
     gt = read_joint_position_csv(folder / "ground_truth.csv")

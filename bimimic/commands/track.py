@@ -93,6 +93,13 @@ def _outputs(args: argparse.Namespace) -> list[tuple[Path, Path, Path | None]]:
     return result
 
 
+def _one_opencv_thread() -> None:
+    """A worker's set-up: the recordings are the parallel unit, so OpenCV's pool would oversubscribe."""
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
 def track_one(
     rec_path: Path,
     demo_path: Path,
@@ -167,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
 
         from tqdm import tqdm
 
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        with ProcessPoolExecutor(max_workers=args.jobs, initializer=_one_opencv_thread) as pool:
             futures = [
                 pool.submit(track_one, r, d, p, opts, args.seed, args.max_frames, want_debug)
                 for r, d, p in jobs
