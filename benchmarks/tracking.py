@@ -225,7 +225,11 @@ def main(argv: list[str] | None = None) -> int:
             "NUMBA_NUM_THREADS",
         ):
             os.environ[var] = "1"  # one core per recording: fps stays a one-core figure
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        import multiprocessing as mp
+
+        # spawned: the recordings may have just been rendered here, with OpenCV's
+        # thread pool running, and a forked child that resizes it hangs
+        with ProcessPoolExecutor(args.jobs, mp.get_context("spawn")) as pool:
             futs = [pool.submit(_job, t, d, *common) for t, d in jobs]
             outs = [f.result() for f in futs]
     else:

@@ -114,6 +114,9 @@ def test_bad_new_options_are_clear_errors():
         ({"filter": {"smooth_s": -0.1}}, "smooth_s must be >= 0"),
         ({"likelihood": {"end_on_scale": -1}}, "end_on_scale must be >= 0"),
         ({"identity": {"acquire_apart_m": -0.1}}, "acquire_apart_m must be >= 0"),
+        ({"identity": {"speck_radius_h": -0.01}}, "speck_radius_h must be >= 0"),
+        ({"identity": {"speck_near_m": -1.0}}, "speck_near_m must be >= 0"),
+        ({"identity": {"speck_radius_h": "small"}}, "speck_radius_h must be float"),
         ({"identity": {"face_layer": "yes"}}, "face_layer must be 'off', 'add' or 'replace'"),
         # a value of the wrong type is an error, not silently truthy or truncated
         ({"identity": {"static_layer": "yes"}}, r"static_layer must be bool .* got 'yes'"),

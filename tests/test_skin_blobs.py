@@ -375,3 +375,45 @@ def test_components_equal_opencvs_default_labelling(plain_recording) -> None:
         np.testing.assert_array_equal(labels, ref[1])
         np.testing.assert_array_equal(stats, ref[2])
         np.testing.assert_array_equal(cents, ref[3])
+
+
+@pytest.mark.parametrize("speck_radius_m", [0.0, 0.025])
+def test_a_hand_merged_with_the_other_does_not_jump_to_a_speck(speck_radius_m: float) -> None:
+    """Touching hands share one blob; a skin speck 20 cm away is no hand's.
+
+    Seed 13 unscrewing_05's failure: with its own blob merged, a tracked hand
+    took a 170 px speck beside the neck and drifted off with it.  With the
+    speck rule (``speck_radius_m``) it stays unmatched and coasts; without
+    it (the control) it takes the speck.
+    """
+    from bimimic.tracking.options import IdentityOptions
+
+    rig = default_rig()
+    tr = rig.in_left_frame()
+    ids = IdentityTracker(dt=1 / 30, opts=IdentityOptions(filtered_points=False))
+    head = np.array([0.0, -0.3, 2.0])
+    left, right = np.array([0.1, 0.2, 1.9]), np.array([-0.1, 0.2, 1.9])
+    speck = np.array([0.08, 0.0, 1.9])  # ~20 cm from both hands, inside the gate
+    l_img, r_img = _disc_images(rig, [head, left, right], [0.1, 0.045, 0.045])
+    obs = match_stereo_blobs(tr, skin_blobs(l_img)[0], skin_blobs(r_img)[0])
+    ids.start(obs, initial_assignment(obs, 1.75))
+    assert {"left", "right"} <= set(ids.tracks)
+    took_speck = 0
+    for i in range(1, 6):
+        # the hands meet: one blob, and the speck appears
+        s = min(i / 3, 1.0)
+        a, b = left - [0.06 * s, 0, 0], right + [0.06 * s, 0, 0]
+        images = _disc_images(rig, [head, a, b, speck], [0.1, 0.045, 0.045, 0.015])
+        obs = match_stereo_blobs(tr, skin_blobs(images[0])[0], skin_blobs(images[1])[0])
+        small = obs.radius_m < 0.025
+        assert small.sum() == 1  # the speck is a blob pair of its own
+        ids.predict()
+        out = ids.update(obs, speck_radius_m=speck_radius_m)
+        for name in ("left", "right"):
+            if out[name] is not None:
+                took_speck += np.linalg.norm(out[name] - obs.points[small][0]) < 0.03
+    if speck_radius_m > 0:
+        assert took_speck == 0
+        assert {"left", "right"} <= set(ids.tracks)  # coasting, not lost
+    else:
+        assert took_speck > 0  # the control: the rule is what keeps the hands off it

@@ -208,6 +208,7 @@ class IdentityTracker:
         radius_limits: dict[str, tuple[float, float]] | None = None,
         candidates: dict[str, np.ndarray] | None = None,
         depth_noise: np.ndarray | None = None,
+        speck_radius_m: float = 0.0,
     ) -> dict[str, np.ndarray | None]:
         """Assign this frame's points to the entities; returns c_i (None when missing).
 
@@ -225,6 +226,8 @@ class IdentityTracker:
         ``candidates`` maps an entity to a (K,) mask of the points it may take.
         ``depth_noise`` (K,): each point's depth (z) measurement noise in m
         (default ``opts.depth_noise_m``), for points whose depth is poor.
+        ``speck_radius_m``: a tracked hand takes a point of a smaller radius
+        only within ``opts.speck_near_m`` of its prediction (0: any).
         """
         o = self.opts
         model = model or {}
@@ -259,6 +262,8 @@ class IdentityTracker:
                 if radius_limits and n in radius_limits:
                     lo, hi = radius_limits[n]
                     ok[r] &= (obs.radius_m >= lo) & (obs.radius_m <= hi)
+                if speck_radius_m > 0 and n != "head" and n in self.tracks:
+                    ok[r] &= (obs.radius_m >= speck_radius_m) | (D[r] <= o.speck_near_m)
             cost = np.where(ok, D, _INFEASIBLE)
             # tracked entities first; a track being (re)started only gets a point
             # that no tracked entity wanted, so it can never steal the other hand

@@ -143,6 +143,13 @@ class IdentityOptions:
     #: a blob both hands share: "centroid" = it is both hands' c_i; "drop" = neither's
     shared_blob: str = "drop"
     head_merge_ratio: float = 1.35  # a head blob this much larger than usual holds a hand too
+    #: a tracked hand takes a blob of a smaller metric radius than this (a
+    #: fraction of the body height: 2 cm at 1.7 m, where a hand's is 3-6 cm)
+    #: only within ``speck_near_m`` of where it is expected (0 = off): a speck
+    #: further off is not the hand, whose own blob has merged with the other
+    #: hand's or the face's (seed 13 unscrewing_05: 46 -> 24.5 mm)
+    speck_radius_h: float = 0.012
+    speck_near_m: float = 0.08
     #: the head's skin blob (face + neck, hair on top) centres this fraction of
     #: the body height below the head sphere's centre (measured on renders, ~0.04)
     head_blob_drop_h: float = 0.04
@@ -169,6 +176,10 @@ class IdentityOptions:
             raise ValueError("face_piece_depth_noise_m must be positive")
         if not self.acquire_apart_m >= 0:
             raise ValueError(f"acquire_apart_m must be >= 0 (0 = off), got {self.acquire_apart_m}")
+        if not self.speck_radius_h >= 0:
+            raise ValueError(f"speck_radius_h must be >= 0 (0 = off), got {self.speck_radius_h}")
+        if not self.speck_near_m >= 0:
+            raise ValueError(f"speck_near_m must be >= 0, got {self.speck_near_m}")
 
 
 @dataclass

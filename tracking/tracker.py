@@ -1170,7 +1170,14 @@ class BodyTracker:
                     [depth_noise, np.full(len(obs) - len(depth_noise), io.depth_noise_m)]
                 )
             observed = self.ids.update(
-                obs, model_pred, acquire, allowed, sizes, candidates, depth_noise
+                obs,
+                model_pred,
+                acquire,
+                allowed,
+                sizes,
+                candidates,
+                depth_noise,
+                io.speck_radius_h * H,
             )
             gate = self.opts.filter.head_anchor_gate_m
             anchored = self._anchored_head()

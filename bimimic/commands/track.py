@@ -170,11 +170,15 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("recording folder not found", rec)
     results = []
     if args.jobs > 1 and len(jobs) > 1:
+        import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
         from tqdm import tqdm
 
-        with ProcessPoolExecutor(max_workers=args.jobs, initializer=_one_opencv_thread) as pool:
+        # spawned, not forked: a forked child inherits OpenCV's and numba's
+        # thread pools half-alive, and resizing OpenCV's there hangs
+        spawn = mp.get_context("spawn")
+        with ProcessPoolExecutor(args.jobs, spawn, _one_opencv_thread) as pool:
             futures = [
                 pool.submit(track_one, r, d, p, opts, args.seed, args.max_frames, want_debug)
                 for r, d, p in jobs
