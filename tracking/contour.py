@@ -28,18 +28,33 @@ except ImportError:  # pragma: no cover - numba is a declared dependency
     numba = None
 
 
-def _sample_at(x0, x1, x2, R, t, K, d, image):  # pragma: no cover - compiled
+def _camera(R, t, K, d):  # pragma: no cover - compiled
+    """The camera as one tuple of floats: R (9), t (3), fx, skew, cx, fy, cy, k1..s4 (12).
+
+    Unpacked once per kernel call: reading R, K and the distortion out of
+    their arrays at every sample cost the loops half their time.
+    """
+    return (
+        (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2]),
+        (t[0], t[1], t[2]),
+        (K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]),
+        (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11]),
+    )
+
+
+def _sample_at(x0, x1, x2, cam, image):  # pragma: no cover - compiled
     """One tracking-frame point's bilinear image value in [0, 1]; 0 behind or outside."""
     h, w = image.shape
-    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d[:12]
-    x = R[0, 0] * x0 + R[0, 1] * x1 + R[0, 2] * x2 + t[0]
-    y = R[1, 0] * x0 + R[1, 1] * x1 + R[1, 2] * x2 + t[1]
-    z = R[2, 0] * x0 + R[2, 1] * x1 + R[2, 2] * x2 + t[2]
+    R, t, K, d = cam
+    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d
+    x = R[0] * x0 + R[1] * x1 + R[2] * x2 + t[0]
+    y = R[3] * x0 + R[4] * x1 + R[5] * x2 + t[1]
+    z = R[6] * x0 + R[7] * x1 + R[8] * x2 + t[2]
     if not z > 1e-9:  # behind the camera, or NaN
         return 0.0
     xd, yd = _distort(x / z, y / z, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)
-    u = K[0, 0] * xd + K[0, 1] * yd + K[0, 2]
-    v = K[1, 1] * yd + K[1, 2]
+    u = K[0] * xd + K[1] * yd + K[2]
+    v = K[3] * yd + K[4]
     if not (u >= 0.0 and v >= 0.0 and u <= w - 1.001 and v <= h - 1.001):
         return 0.0
     u0 = int(u)
@@ -56,14 +71,16 @@ def _sample_at(x0, x1, x2, R, t, K, d, image):  # pragma: no cover - compiled
 
 
 def _sample_kernel(X, R, t, K, d, image, out):  # pragma: no cover - compiled
+    cam = _camera(R, t, K, d)
     for n in range(X.shape[0]):
-        out[n] = _sample_at(X[n, 0], X[n, 1], X[n, 2], R, t, K, d, image)
+        out[n] = _sample_at(X[n, 0], X[n, 1], X[n, 2], cam, image)
 
 
 def _cone_means_kernel(
     start, end, r_start, r_end, centre, ts, R, t, K, d, image, out
 ):  # pragma: no cover - compiled
     """out[p, l] += mean image value on limb l's two silhouette lines (silhouette_points')."""
+    cam = _camera(R, t, K, d)
     for p in range(start.shape[0]):
         for j in range(start.shape[1]):
             a0 = end[p, j, 0] - start[p, j, 0]
@@ -87,10 +104,7 @@ def _cone_means_kernel(
                             start[p, j, 0] + f * a0 + r * n0,
                             start[p, j, 1] + f * a1 + r * n1,
                             start[p, j, 2] + f * a2 + r * n2,
-                            R,
-                            t,
-                            K,
-                            d,
+                            cam,
                             image,
                         )
                     )
@@ -101,6 +115,7 @@ def _sphere_means_kernel(
     c, radius, centre, cos, sin, R, t, K, d, image, out
 ):  # pragma: no cover - compiled
     """out[p] += mean image value on the outline circle of sphere p (sphere_outline's)."""
+    cam = _camera(R, t, K, d)
     for p in range(c.shape[0]):
         v0, v1, v2 = c[p, 0] - centre[0], c[p, 1] - centre[1], c[p, 2] - centre[2]
         nv = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
@@ -116,10 +131,7 @@ def _sphere_means_kernel(
                     c[p, 0] + radius * (cos[k] * a0 + sin[k] * b0),
                     c[p, 1] + radius * (sin[k] * b1),
                     c[p, 2] + radius * (cos[k] * a2 + sin[k] * b2),
-                    R,
-                    t,
-                    K,
-                    d,
+                    cam,
                     image,
                 )
             )
@@ -128,6 +140,7 @@ def _sphere_means_kernel(
 
 if numba is not None:
     _distort = numba.njit(cache=True, nogil=True, inline="always")(brown_conrady)
+    _camera = numba.njit(cache=True, nogil=True, inline="always")(_camera)
     _sample_at = numba.njit(cache=True, nogil=True, inline="always")(_sample_at)
     _sample_kernel = numba.njit(cache=True, nogil=True)(_sample_kernel)
     _cone_means_kernel = numba.njit(cache=True, nogil=True)(_cone_means_kernel)
