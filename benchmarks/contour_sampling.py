@@ -42,6 +42,17 @@ def _versus(reference, fast, repeat: int) -> tuple[float, float, float]:
     return diff, _best(reference, repeat), _best(fast, repeat)
 
 
+def _record(out: dict, keys: tuple[str, str, str, str], label: str, result) -> None:
+    """Store one ``_versus`` result under ``keys`` (reference ms, fast ms, ratio, difference); print it."""
+    diff, t_ref, t_fast = result
+    values = (round(1000 * t_ref, 3), round(1000 * t_fast, 3), round(t_ref / t_fast, 2), diff)
+    out.update(dict(zip(keys, values, strict=True)))
+    print(
+        f"{label}: {out[keys[0]]} ms, {out[keys[1]]} ms -> {out[keys[2]]}x "
+        f"(max |difference| {diff:.1e})"
+    )
+
+
 def _silhouette_per_sample(start, end, r_start, r_end, centre, samples):
     """The reference: the offset direction axis x (p - centre) at every sample p."""
     t = (np.arange(samples) + 0.5) / samples
@@ -77,66 +88,60 @@ def main(argv: list[str] | None = None) -> int:
     image = rng.integers(0, 256, (rig.left.size[1], rig.left.size[0]), dtype=np.uint8)
     X = rng.uniform([-0.6, -0.6, 1.6], [0.6, 0.6, 2.4], (args.particles, args.points, 3))
 
-    max_diff, t_numpy, t_numba = _versus(
-        lambda: bilinear_lookup(image, project_points(view, X)),
-        lambda: sample_image(view, image, X),
-        args.repeat,
-    )
     out = {
         "benchmark": "contour_sampling",
         "particles": args.particles,
         "points_per_particle": args.points,
-        "numpy_ms": round(1000 * t_numpy, 3),
-        "numba_ms": round(1000 * t_numba, 3),
-        "speedup_numba_over_numpy": round(t_numpy / t_numba, 2),
-        "max_abs_difference": max_diff,
     }
-    print(
-        f"{args.particles} particles x {args.points} points: numpy {out['numpy_ms']} ms, "
-        f"fused numba {out['numba_ms']} ms -> {out['speedup_numba_over_numpy']}x "
-        f"(max |difference| {max_diff:.1e})"
+    _record(
+        out,
+        ("numpy_ms", "numba_ms", "speedup_numba_over_numpy", "max_abs_difference"),
+        f"{args.particles} particles x {args.points} points: numpy, fused numba",
+        _versus(
+            lambda: bilinear_lookup(image, project_points(view, X)),
+            lambda: sample_image(view, image, X),
+            args.repeat,
+        ),
     )
     start = rng.uniform([-0.6, -0.6, 1.6], [0.6, 0.6, 2.4], (args.particles, 8, 3))
     end = start + rng.normal(0.0, 0.3, start.shape)
     r0, r1 = rng.uniform(0.03, 0.1, 8), rng.uniform(0.03, 0.1, 8)
     centre = np.array([0.05, 0.0, 0.0])
     sil_args = (start, end, r0, r1, centre, 5)
-    sil_diff, t_ref, t_sil = _versus(
-        lambda: _silhouette_per_sample(*sil_args), lambda: silhouette_points(*sil_args), args.repeat
-    )
-    out.update(
-        {
-            "silhouette_per_sample_ms": round(1000 * t_ref, 3),
-            "silhouette_ms": round(1000 * t_sil, 3),
-            "speedup_silhouette": round(t_ref / t_sil, 2),
-            "silhouette_max_abs_difference": sil_diff,
-        }
-    )
-    print(
-        f"silhouette points, {args.particles} particles x 8 limbs x 10: per-sample np.cross "
-        f"{out['silhouette_per_sample_ms']} ms, one direction per limb {out['silhouette_ms']} ms "
-        f"-> {out['speedup_silhouette']}x (max |difference| {sil_diff:.1e})"
+    _record(
+        out,
+        (
+            "silhouette_per_sample_ms",
+            "silhouette_ms",
+            "speedup_silhouette",
+            "silhouette_max_abs_difference",
+        ),
+        f"silhouette points, {args.particles} particles x 8 limbs x 10: "
+        "per-sample np.cross, one direction per limb",
+        _versus(
+            lambda: _silhouette_per_sample(*sil_args),
+            lambda: silhouette_points(*sil_args),
+            args.repeat,
+        ),
     )
     limbs = (start, end, r0, r1)
-    mean_diff, t_two, t_fused = _versus(
-        lambda: sample_image(view, image, silhouette_points(*limbs, view.centre, 5)).mean(
-            axis=2, dtype=np.float64
+    _record(
+        out,
+        (
+            "contour_means_two_steps_ms",
+            "contour_means_fused_ms",
+            "speedup_contour_means",
+            "contour_means_max_abs_difference",
         ),
-        lambda: cone_contour_means(view, image, *limbs, 5),
-        args.repeat,
-    )
-    out.update(
-        {
-            "contour_means_two_steps_ms": round(1000 * t_two, 3),
-            "contour_means_fused_ms": round(1000 * t_fused, 3),
-            "speedup_contour_means": round(t_two / t_fused, 2),
-            "contour_means_max_abs_difference": mean_diff,
-        }
-    )
-    print(
-        f"limb contour means, {args.particles} particles x 8 limbs: points then sample_image "
-        f"{out['contour_means_two_steps_ms']} ms, fused {out['contour_means_fused_ms']} ms "
-        f"-> {out['speedup_contour_means']}x (max |difference| {mean_diff:.1e})"
+        f"limb contour means, {args.particles} particles x 8 limbs: "
+        "points then sample_image, fused",
+        _versus(
+            lambda: sample_image(view, image, silhouette_points(*limbs, view.centre, 5)).mean(
+                axis=2, dtype=np.float64
+            ),
+            lambda: cone_contour_means(view, image, *limbs, 5),
+            args.repeat,
+        ),
     )
     print(json.dumps(out))
     return 0
