@@ -96,7 +96,8 @@ def components(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarra
 
     Grana's algorithm gives the same labels, stats and centroids as the
     default (checked on 3300 skin masks of the tuning recordings), and with
-    stats it is ~3x faster on one core: 0.76 against 2.1 ms at 640x480.
+    stats it is 2-3x faster on one core (0.76 against 2.1 ms at 640x480;
+    ``benchmarks/skin_components.py``).
     """
     return cv2.connectedComponentsWithStatsWithAlgorithm(mask, 8, cv2.CV_32S, cv2.CCL_GRANA)
 
