@@ -116,7 +116,7 @@ def test_fused_contour_means_equal_the_numpy_path() -> None:
     ref = numpy_mean(silhouette_points(start, end, r0, r1, view.centre, 5))
     assert 0.05 < (ref > 0).mean() < 0.95  # some limbs outside the image or behind the camera
     np.testing.assert_allclose(cones, ref, atol=1e-6)
-    spheres = sphere_contour_means(view, image, start[:, 0], 0.1, 10)
+    spheres = sphere_contour_means(view, image, start[:, :1], np.array([0.1]), 10)[:, 0]
     np.testing.assert_allclose(
         spheres, numpy_mean(sphere_outline(start[:, 0], 0.1, view.centre, 10)), atol=1e-6
     )

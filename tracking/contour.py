@@ -16,6 +16,7 @@ temporaries.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,28 +115,30 @@ def _cone_means_kernel(
 def _sphere_means_kernel(
     c, radius, centre, cos, sin, R, t, K, d, image, out
 ):  # pragma: no cover - compiled
-    """out[p] += mean image value on the outline circle of sphere p (sphere_outline's)."""
+    """out[p, j] += mean image value on the outline circle of sphere j of particle p."""
     cam = _camera(R, t, K, d)
     for p in range(c.shape[0]):
-        v0, v1, v2 = c[p, 0] - centre[0], c[p, 1] - centre[1], c[p, 2] - centre[2]
-        nv = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        v0, v1, v2 = v0 / nv, v1 / nv, v2 / nv
-        a0, a2 = -v2, v0  # v x (0, 1, 0)
-        na = max(np.sqrt(a0 * a0 + a2 * a2), 1e-12)
-        a0, a2 = a0 / na, a2 / na
-        b0, b1, b2 = v1 * a2, v2 * a0 - v0 * a2, -v1 * a0  # v x a
-        acc = 0.0
-        for k in range(cos.shape[0]):
-            acc += np.float32(
-                _sample_at(
-                    c[p, 0] + radius * (cos[k] * a0 + sin[k] * b0),
-                    c[p, 1] + radius * (sin[k] * b1),
-                    c[p, 2] + radius * (cos[k] * a2 + sin[k] * b2),
-                    cam,
-                    image,
+        for j in range(c.shape[1]):
+            v0, v1, v2 = c[p, j, 0] - centre[0], c[p, j, 1] - centre[1], c[p, j, 2] - centre[2]
+            nv = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            v0, v1, v2 = v0 / nv, v1 / nv, v2 / nv
+            a0, a2 = -v2, v0  # v x (0, 1, 0)
+            na = max(np.sqrt(a0 * a0 + a2 * a2), 1e-12)
+            a0, a2 = a0 / na, a2 / na
+            b0, b1, b2 = v1 * a2, v2 * a0 - v0 * a2, -v1 * a0  # v x a
+            r = radius[j]
+            acc = 0.0
+            for k in range(cos.shape[0]):
+                acc += np.float32(
+                    _sample_at(
+                        c[p, j, 0] + r * (cos[k] * a0 + sin[k] * b0),
+                        c[p, j, 1] + r * (sin[k] * b1),
+                        c[p, j, 2] + r * (cos[k] * a2 + sin[k] * b2),
+                        cam,
+                        image,
+                    )
                 )
-            )
-        out[p] += acc / cos.shape[0]
+            out[p, j] += acc / cos.shape[0]
 
 
 if numba is not None:
@@ -290,19 +293,30 @@ def cone_contour_means(
 
 
 def sphere_contour_means(
-    view: ViewGeometry, image: np.ndarray, c: np.ndarray, r: float, n: int
+    view: ViewGeometry, image: np.ndarray, c: np.ndarray, r: np.ndarray, n: int
 ) -> np.ndarray:
-    """(P,) mean of ``image`` (uint8, as [0, 1]) on the projected :func:`sphere_outline`, fused."""
+    """(P, S) mean of ``image`` (uint8, as [0, 1]) on each sphere's projected :func:`sphere_outline`.
+
+    ``c`` (P, S, 3): the S spheres' centres per particle, ``r`` (S,) their
+    radii; one numba loop that never builds the outline points.
+    """
+    r = np.asarray(r, np.float64)
     args = _kernel_args(view, image)
     if args is None:
-        return sample_image(view, image, sphere_outline(c, r, view.centre, n)).mean(
-            axis=1, dtype=np.float64
+        return np.stack(
+            [
+                sample_image(view, image, sphere_outline(c[:, j], r[j], view.centre, n)).mean(
+                    axis=1, dtype=np.float64
+                )
+                for j in range(c.shape[1])
+            ],
+            axis=1,
         )
     ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    out = np.zeros(len(c))
+    out = np.zeros(c.shape[:2])
     _sphere_means_kernel(
         np.ascontiguousarray(c, np.float64),
-        float(r),
+        np.ascontiguousarray(r),
         np.ascontiguousarray(view.centre, np.float64),
         np.cos(ang),
         np.sin(ang),
@@ -325,19 +339,19 @@ def contour_uv(
     return project_points(view, pts)
 
 
-def gradient_scores(
+def mean_over_views(
+    contour_means: Callable[..., np.ndarray],
     views: list[ViewGeometry],
-    gradients: list[np.ndarray],
-    start: np.ndarray,
-    end: np.ndarray,
-    r_start: np.ndarray,
-    r_end: np.ndarray,
-    samples: int,
+    images: list[np.ndarray],
+    *limbs: object,
 ) -> np.ndarray:
-    """(P, L) mean gradient on each limb's contour over all cameras (Sec. 4's (1/M_g) sum g_m)."""
-    total = np.zeros(start.shape[:2])
-    for view, g in zip(views, gradients, strict=True):
-        total += cone_contour_means(view, g, start, end, r_start, r_end, samples)
+    """``contour_means(view, image, *limbs)`` averaged over the cameras (Sec. 4's (1/M_g) sum g_m).
+
+    ``contour_means`` is :func:`cone_contour_means` or :func:`sphere_contour_means`.
+    """
+    total = contour_means(views[0], images[0], *limbs)
+    for view, image in zip(views[1:], images[1:], strict=True):
+        total = total + contour_means(view, image, *limbs)
     return total / len(views)
 
 

@@ -70,6 +70,9 @@ class StereoMatchOptions:
     one_view_front_m: float = 0.1
     #: and its metric radius within these fractions of the body height (a hand's)
     one_view_radius_h: tuple[float, float] = (0.017, 0.04)
+    #: the depth window's reach in front of and behind the person (``depth_window``)
+    window_front_m: float = 0.25
+    window_behind_m: float = 0.5
 
     def __post_init__(self) -> None:
         r = self.one_view_radius_h
@@ -79,9 +82,6 @@ class StereoMatchOptions:
         self.one_view_radius_h = (float(r[0]), float(r[1]))
         if not 0 < self.one_view_min_growth:
             raise ValueError(f"one_view_min_growth must be > 0, got {self.one_view_min_growth}")
-
-    window_front_m: float = 0.25
-    window_behind_m: float = 0.5
 
 
 @dataclass

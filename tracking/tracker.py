@@ -35,8 +35,9 @@ from bimimic.tracking.blobs import (
 )
 from bimimic.tracking.contour import (
     ViewGeometry,
+    cone_contour_means,
     contour_uv,
-    gradient_scores,
+    mean_over_views,
     project_points,
     sphere_contour_means,
 )
@@ -231,6 +232,7 @@ class BodyTracker:
             np.array([lb.r_start for lb in self.cones]),
             np.array([lb.r_end for lb in self.cones]),
         )
+        self.sphere_r = np.array([lb.r_start for lb in self.spheres])
         ordered = self.cones + self.spheres
         #: partition of each limb: 0 torso/neck/head, 1 left arm, 2 right arm
         self.limb_part = np.array(
@@ -293,12 +295,14 @@ class BodyTracker:
         S = self.opts.contour.samples_per_edge
         start = np.stack([pts[lb.start] for lb in self.cones], axis=1)
         end = np.stack([pts[lb.end] for lb in self.cones], axis=1)
-        spheres = np.zeros((len(start), len(self.spheres)))
-        for view, g in zip(self.views, gradients, strict=True):
-            for j, lb in enumerate(self.spheres):
-                spheres[:, j] += sphere_contour_means(view, g, pts[lb.start], lb.r_start, 2 * S)
-        cones = gradient_scores(self.views, gradients, start, end, *self.cone_r, S)
-        return np.concatenate([cones, spheres / len(self.views)], axis=1)
+        centres = np.stack([pts[lb.start] for lb in self.spheres], axis=1)
+        cones = mean_over_views(
+            cone_contour_means, self.views, gradients, start, end, *self.cone_r, S
+        )
+        spheres = mean_over_views(
+            sphere_contour_means, self.views, gradients, centres, self.sphere_r, 2 * S
+        )
+        return np.concatenate([cones, spheres], axis=1)
 
     def _likelihood(
         self,
