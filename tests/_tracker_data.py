@@ -21,6 +21,8 @@ def make_recording(
     box_behind: str | None = None,
     box_kind: str = "wood",
     box_seed: int | None = None,
+    demo_no: int = 1,
+    benchmark: bool = False,
     **opts,
 ) -> Path:
     """Write frames ``start .. start+frames-1`` of a natural-speed synthetic demonstration.
@@ -31,7 +33,9 @@ def make_recording(
     "right"): a skin-coloured board (45 x 35 cm) stands 0.8 m behind that
     hand's first position, so the hand is seen in front of it; ``box_kind``
     is its texture ("wood" or "cardboard", ``datasets.scene``), drawn with
-    ``box_seed`` (default ``seed``).
+    ``box_seed`` (default ``seed``).  ``benchmark``: demonstration ``demo_no``
+    of ``seed`` with the generator's default options, as ``benchmarks/tracking.py``
+    renders it (hard conditions by seed, MJPG), instead of a plain FFV1 one.
     """
     from bimimic.capture.writer import RecordingWriter
     from bimimic.datasets.scene import paste_skin_rectangle
@@ -44,8 +48,12 @@ def make_recording(
         write_ground_truth,
     )
 
-    o = SynthOptions(codec="FFV1", hard=opts.pop("hard", False), **opts)
-    demo = make_demo(task, seed, 1, o)
+    o = (
+        SynthOptions(**opts)
+        if benchmark
+        else SynthOptions(codec="FFV1", hard=opts.pop("hard", False), **opts)
+    )
+    demo = make_demo(task, seed, demo_no, o)
     renderer = None
     if box_behind is not None:
         renderer = make_renderer(demo)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from bimimic.tracking.merged import split_touching
+from bimimic.tracking.merged import inscribed_discs, split_touching
 from bimimic.tracking.skin import find_blobs
 
 
@@ -102,6 +102,75 @@ def test_the_head_is_found_next_to_a_poster_touching_the_face(tmp_path):
     assert err[True] < 0.06
 
 
+def test_the_face_is_the_inscribed_disc_of_a_blob_merged_with_a_box_behind_it():
+    """A box beside the face, narrower than it, makes one blob with the face; the blob's
+    largest inscribed disc is the face, and small blobs stay whole.  (Where a box
+    behind the neck meets the chin the disc lies at the junction: docs/TRACKING.md.)"""
+    mask = np.zeros((240, 320), np.uint8)
+    face = np.zeros_like(mask)
+    cv2.circle(face, (160, 80), 38, 255, -1)
+    cv2.line(face, (160, 110), (160, 160), 255, 36)
+    box = np.zeros_like(mask)
+    cv2.rectangle(box, (190, 55), (310, 105), 255, -1)  # 50 px tall: narrower than the face
+    hand = np.zeros_like(mask)
+    cv2.circle(hand, (40, 200), 15, 255, -1)  # 700 px: under the area limit
+    both = face | box | hand
+    merged = find_blobs(both)
+    assert len(merged) == 2
+    face_centre = np.array([160.0, 80.0])
+    assert np.linalg.norm(merged.centroids[0] - face_centre) > 30  # no face point
+    out = inscribed_discs(both, 1500)
+    blobs = find_blobs(out)
+    assert len(blobs) == 2
+    assert np.linalg.norm(blobs.centroids[0] - face_centre) < 4.0
+    assert abs(blobs.areas[0] - np.pi * 38**2) < 0.1 * np.pi * 38**2
+    assert np.array_equal(out & hand, hand)  # the small blob is kept as it is
+    assert not (out & ~both).any()  # nothing is added
+
+
+def _first_head_error(folder, identity: dict) -> float:
+    """World distance (m) of the first frame's head estimate from the true head."""
+    from bimimic.capture.recording import open_recording
+    from bimimic.motion_csv import read_joint_position_csv
+    from bimimic.tracking.options import TrackerOptions
+    from bimimic.tracking.tracker import BodyTracker
+
+    rec = open_recording(folder)
+    truth = read_joint_position_csv(folder / "ground_truth.csv").points["head"][0]
+    opts = TrackerOptions.from_dict({"identity": identity})
+    tracker = BodyTracker(rec.rig, rec.meta["body_height_m"], opts, 0, rec.fps)
+    _, t, left, right = next(iter(rec.frames(0, 1)))
+    res = tracker.step(0, t, left, right)
+    return float(np.linalg.norm(tracker.to_world(res.points_track["head"]) - truth))
+
+
+def test_a_face_merged_with_a_box_in_one_view_is_cut_off(tmp_path):
+    """First frame of synthetic seed 11, pouring no. 4 (as the benchmark renders it): the
+    face is one blob with a skin-coloured box in the left view and with another object in
+    the right, so the pair's centroids put the head 55 cm too near, within the head-size
+    limits.  Its two blobs differ in area by 1.63x (a face's agree within 1.18 on the
+    tuning renders): cut apart, the head is found."""
+    from _tracker_data import make_recording
+
+    folder = make_recording(tmp_path / "p04", "pouring", 11, frames=1, demo_no=4, benchmark=True)
+    assert _first_head_error(folder, {"head_area_ratio": 0.0}) > 0.3  # the scene's trap
+    assert _first_head_error(folder, {"head_area_ratio": 1.5}) < 0.1
+
+
+def test_a_face_merged_with_a_box_behind_it_is_found_as_its_inscribed_disc(tmp_path):
+    """First frame of synthetic seed 14, pick-and-place no. 2: a box behind the neck is one
+    blob with the face in both views, too large for a head, and no cut into distance-
+    transform cores leaves a face-sized piece, so the head was put 54 cm behind the person.
+    The blob's inscribed disc is the face."""
+    from _tracker_data import make_recording
+
+    folder = make_recording(
+        tmp_path / "pp02", "pick-and-place", 14, frames=1, demo_no=2, benchmark=True
+    )
+    assert _first_head_error(folder, {"disc_at_start": False}) > 0.3
+    assert _first_head_error(folder, {"disc_at_start": True}) < 0.12
+
+
 def test_bad_new_options_are_clear_errors():
     import pytest
 
@@ -110,6 +179,8 @@ def test_bad_new_options_are_clear_errors():
     for bad, msg in (
         ({"identity": {"head_radius_h": 0.05}}, "head_radius_h must be two numbers"),
         ({"identity": {"head_radius_h": [0.08, 0.04]}}, "head_radius_h must be two numbers"),
+        ({"identity": {"disc_radius_h": [0.08, 0.04]}}, "disc_radius_h must be two numbers"),
+        ({"identity": {"head_area_ratio": 0.5}}, "head_area_ratio must be >= 1"),
         ({"identity": {"face_piece_depth_noise_m": 0.0}}, "face_piece_depth_noise_m"),
         ({"filter": {"smooth_s": -0.1}}, "smooth_s must be >= 0"),
         ({"likelihood": {"end_on_scale": -1}}, "end_on_scale must be >= 0"),

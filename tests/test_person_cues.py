@@ -177,3 +177,33 @@ def test_arm_from_hand_places_another_point_of_the_forearm_axis() -> None:
         point = wrist + 1.25 * (tcp - wrist)
         np.testing.assert_allclose(point[ok], tgt[ok], atol=1e-6)
         assert np.linalg.norm(tcp[ok] - tgt[ok], axis=1).min() > 0.01  # the TCP itself does not
+
+
+def test_a_view_where_the_hand_is_hidden_gives_no_region_term() -> None:
+    """With skin by the predicted hand in one view only (the other view's hand is behind a
+    bottle), that view alone counts: a particle that strays onto other skin in the hidden
+    view (the neck) gains nothing there."""
+    from bimimic.tracking.region import hand_on_skin
+
+    rig = default_rig().in_left_frame()
+    views = [ViewGeometry.of(c, np.eye(3), np.zeros(3)) for c in (rig.left, rig.right)]
+    hand = np.array([[0.0, 0.0, 2.0]])
+    neck = np.array([[0.3, 0.0, 2.0]])
+    masks = []
+    for cam, on in ((rig.left, neck), (rig.right, hand)):
+        m = np.zeros((cam.size[1], cam.size[0]), np.uint8)
+        u, v = project(cam, on)[0]
+        cv2.circle(m, (int(round(u)), int(round(v))), 10, 255, -1)
+        masks.append(m)
+    c = [skin_closeness(m, 18.0) for m in masks]
+    assert hand_on_skin(views, c, hand) == [False, True]
+    P = np.stack([hand, neck])  # (2 particles, M=1, 3)
+    both = region_term(views, c, P, 18.0, 6.0)
+    used = region_term(views, c, P, 18.0, 6.0, [False, True])
+    right_only = region_term(views[1:], c[1:], P, 18.0, 6.0)
+    np.testing.assert_allclose(used, right_only)
+    assert used[0] > used[1]  # only the view that sees the hand: the hand wins
+    # with both views the neck particle is on skin in the hidden view and gains there
+    assert both[1] - used[1] > 0.5 * (18.0 / 6.0) ** 2 * 0.4
+    assert not any(hand_on_skin(views, c, np.array([[-0.5, 0.0, 2.0]])))
+    np.testing.assert_allclose(region_term(views, c, P, 18.0, 6.0, [False, False]), 0.0)

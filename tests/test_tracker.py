@@ -566,3 +566,24 @@ def test_the_first_look_releases_only_the_persons_colours_of_its_blobs(rec_folde
             assert np.all(box_part == 0) if masks is None else np.all(box_part == 90)
         assert tr._static_skin[100, 130] == (masks is not None)
         assert tr._persist[0][200, 300] == 90  # outside the box nothing changes
+
+
+def test_a_hand_hidden_behind_a_bottle_does_not_stray_onto_the_neck(tmp_path: Path) -> None:
+    """Synthetic seed 11, pouring no. 5 (as the benchmark renders it): from frame ~66 the
+    left hand is behind the bottle in the left view.  With the skin-region term still
+    asked there, the particles that strayed onto the neck won and the track took a piece
+    of the neck (0.40-0.46 m off over frames 75-89 under tracker seeds 0-2); with no term
+    in the view that does not see the hand, it stays (0.02-0.03 m)."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(tmp_path / "p05", "pouring", 11, frames=90, demo_no=5, benchmark=True)
+    rec = open_recording(folder)
+
+    def late_error(skip: bool, seed: int) -> float:
+        opts = TrackerOptions.from_dict({"likelihood": {"region_skip_hidden": skip}})
+        return float(
+            np.nanmean(_hand_errors(track_recording(rec, opts, seed=seed), folder)["left"][75:])
+        )
+
+    assert late_error(False, 0) > 0.25  # the control: the scene does what it should
+    assert max(late_error(True, s) for s in (0, 1)) < 0.06

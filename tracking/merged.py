@@ -85,3 +85,31 @@ def split_touching(
         sub = out[y0:y1, x0:x1]
         sub[(blob > 0) & edge] = 0
     return out
+
+
+def inscribed_discs(mask: np.ndarray, min_area: float) -> np.ndarray:
+    """The mask with each blob of ``min_area`` px or more cut to its largest inscribed disc.
+
+    A face merged with a skin-coloured box behind or beside it is one blob
+    whose centroid, and so depth, lies between the two; the face is the
+    roundest part of such a blob, so the disc at the maximum of the blob's
+    distance transform is the face wherever the box is narrower than the
+    face.  Smaller blobs are kept as they are.
+    """
+    out = mask.copy()
+    n, labels, stats, _ = components((mask > 0).astype(np.uint8))
+    for k in range(1, n):
+        if stats[k, cv2.CC_STAT_AREA] < min_area:
+            continue
+        x, y, w, h = (int(v) for v in stats[k, :4])
+        blob = (labels[y : y + h, x : x + w] == k).astype(np.uint8)
+        dist = cv2.distanceTransform(np.pad(blob, 1), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[
+            1:-1, 1:-1
+        ]
+        cy, cx = np.unravel_index(int(np.argmax(dist)), dist.shape)
+        r = float(dist[cy, cx])
+        yy, xx = np.ogrid[:h, :w]
+        disc = (xx - cx) ** 2 + (yy - cy) ** 2 <= r * r
+        sub = out[y : y + h, x : x + w]
+        sub[(blob > 0) & ~disc] = 0
+    return out

@@ -116,6 +116,17 @@ class IdentityOptions:
     release_person_skin: bool = True
     #: the metric radius (a disc of the blob's area) of a face with neck, / H
     head_radius_h: tuple[float, float] = (0.045, 0.08)
+    #: at initialisation, where the head found is not head-sized and no cut gives
+    #: a head-sized one, every large blob is cut to its largest inscribed disc and
+    #: the head looked for again among those (a face merged with a box behind it
+    #: on both sides), the face disc's metric radius / H within ``disc_radius_h``
+    disc_at_start: bool = False
+    disc_radius_h: tuple[float, float] = (0.035, 0.07)
+    #: at initialisation, a head pair whose two blobs' areas differ by more than
+    #: this ratio merged with something in one view (a face's blobs agree within
+    #: 1.35 on the tuning renders' first frames, 1.63 for a face merged with a
+    #: box in one view) and is cut as a head that is not head-sized is (0 = off)
+    head_area_ratio: float = 0.0
     #: depth noise (Kalman measurement) of a piece left of the cut-out face:
     #: the head and neck cut out cover different parts of a hand ~30 cm in
     #: front of them in the two views, so the pieces' disparity is off by
@@ -164,10 +175,13 @@ class IdentityOptions:
     def __post_init__(self) -> None:
         if self.shared_blob not in ("centroid", "drop"):
             raise ValueError(f"shared_blob must be 'centroid' or 'drop', got {self.shared_blob!r}")
-        r = self.head_radius_h
-        r = tuple(r) if isinstance(r, (list, tuple)) else (r,)
-        if len(r) != 2 or not 0 < r[0] < r[1]:
-            raise ValueError(f"head_radius_h must be two numbers 0 < low < high, got {r!r}")
+        for name in ("head_radius_h", "disc_radius_h"):
+            r = getattr(self, name)
+            r = tuple(r) if isinstance(r, (list, tuple)) else (r,)
+            if len(r) != 2 or not 0 < r[0] < r[1]:
+                raise ValueError(f"{name} must be two numbers 0 < low < high, got {r!r}")
+        if not (self.head_area_ratio == 0 or self.head_area_ratio >= 1):
+            raise ValueError(f"head_area_ratio must be >= 1 (0 = off), got {self.head_area_ratio}")
         if self.face_layer not in ("off", "add", "replace"):
             raise ValueError(
                 f"face_layer must be 'off', 'add' or 'replace', got {self.face_layer!r}"
@@ -229,6 +243,10 @@ class LikelihoodOptions:
     #: skin pixel, capped (0 = off)
     region_sigma_px: float = 6.0
     region_cap_px: float = 18.0
+    #: no skin-region term for an arm in a view where no skin lies within the
+    #: cap of its predicted hand: the hand is hidden there (behind a bottle), and
+    #: the particles that stray onto other skin (the neck) would win
+    region_skip_hidden: bool = False
     #: "none": the paper's formula; "range": each term scaled to [0,1] over the
     #: particles per frame, as IVT's demos do (adaptive sharpness)
     normalisation: str = "none"

@@ -46,14 +46,30 @@ def region_term(
     points: np.ndarray,
     cap_px: float,
     sigma_px: float,
+    use: list[bool] | None = None,
 ) -> np.ndarray:
-    """(P,) log-likelihood -1/2 mean (d/sigma)^2 of points (P, M, 3) over both views.
+    """(P,) log-likelihood -1/2 mean (d/sigma)^2 of points (P, M, 3) over the views.
 
     d is each point's pixel distance to the nearest skin pixel, capped at
-    ``cap_px`` (outside the image: the cap).
+    ``cap_px`` (outside the image: the cap).  ``use``: which views count
+    (default all; none: 0).
     """
     total = np.zeros(points.shape[0])
-    for view, c in zip(views, closeness, strict=True):
+    used = 0
+    for k, (view, c) in enumerate(zip(views, closeness, strict=True)):
+        if use is not None and not use[k]:
+            continue
         d = cap_px * (1.0 - sample_image(view, c, points))
         total += np.mean((d / sigma_px) ** 2, axis=1, dtype=np.float64)
-    return -0.5 * total / len(views)
+        used += 1
+    return -0.5 * total / max(used, 1)
+
+
+def hand_on_skin(
+    views: list[ViewGeometry], closeness: list[np.ndarray], points: np.ndarray
+) -> list[bool]:
+    """Per view, whether any of the points (M, 3) lies within the closeness image's cap of skin."""
+    return [
+        bool((sample_image(v, c, points[None]) > 0).any())
+        for v, c in zip(views, closeness, strict=True)
+    ]

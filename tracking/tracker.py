@@ -50,10 +50,10 @@ from bimimic.tracking.likelihood import (
     nearest_on_segment,
     partitioned_log_likelihood,
 )
-from bimimic.tracking.merged import split_touching
+from bimimic.tracking.merged import inscribed_discs, split_touching
 from bimimic.tracking.options import SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
-from bimimic.tracking.region import region_term, skin_closeness
+from bimimic.tracking.region import hand_on_skin, region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
 from bimimic.tracking.skin import Blobs, components, find_blobs, person_skin, skin_mask
 from bimimic.tracking.smoothing import smooth_runs
@@ -212,6 +212,8 @@ class BodyTracker:
         self._skin = self.opts.skin  # narrowed to the person's face colour once it is found
         self._prev_points: dict[str, np.ndarray] | None = None
         self._greys: tuple[np.ndarray, np.ndarray] | None = None  # this frame's, from cues()
+        #: per arm, the views whose skin-region term counts this frame (None: all)
+        self._region_views: dict[str, list[bool] | None] = dict.fromkeys(ARMS)
         self._setup_model()
 
     # ------------------------------------------------------------------ model
@@ -332,16 +334,20 @@ class BodyTracker:
         parts = partitioned_log_likelihood(d, g, self.limb_part, self.opts.likelihood)
         if regions is not None and lo.region_sigma_px > 0:
             for k, arm in ((1, "left"), (2, "right")):
-                wrist, tcp = pts[f"{arm}_wrist"], pts[f"{arm}_hand"]
-                tip = wrist + self.hand_end_ratio * (tcp - wrist)
                 parts[:, k] += region_term(
                     self.views,
                     regions,
-                    np.stack([tcp, tip], axis=1),
+                    self._hand_ends(pts, arm),
                     lo.region_cap_px,
                     lo.region_sigma_px,
+                    self._region_views.get(arm),
                 )
         return parts + self._torso_prior(state)[:, None] * (np.arange(3) == 0), g, pts
+
+    def _hand_ends(self, pts: dict[str, np.ndarray], arm: str) -> np.ndarray:
+        """(P, 2, 3) each particle's TCP and fingertip end of the arm's hand."""
+        wrist, tcp = pts[f"{arm}_wrist"], pts[f"{arm}_hand"]
+        return np.stack([tcp, wrist + self.hand_end_ratio * (tcp - wrist)], axis=1)
 
     def _torso_prior(self, state: np.ndarray) -> np.ndarray:
         """(P,) log prior of the torso around the anchor (0 without one)."""
@@ -734,17 +740,30 @@ class BodyTracker:
         (its blob boxes are released here).
         """
         obs, assignment = self._first_look(bl, br, masks, obs)
-        if "head" not in assignment or self._head_sized(obs, assignment["head"]):
+        if "head" not in assignment:
             return obs, assignment, False
-        cut = self._cut_at_start(masks) if self.opts.identity.split_at_start else None
-        if cut is None:
+        sized = self._head_sized(obs, assignment["head"])
+        if sized and not self._lopsided(bl, br, obs, assignment["head"]):
             return obs, assignment, False
+        io = self.opts.identity
+        cut = self._cut_at_start(masks) if io.split_at_start else None
+        found = None if cut is None else self._head_in(bl, br, masks, cut, io.head_radius_h)
+        if found is None and io.disc_at_start and not sized:
+            # no cut gave a face: the face as the merged blob's roundest part
+            discs = tuple(inscribed_discs(m, _SPLIT_MIN_AREA) for m in masks)
+            found = self._head_in(bl, br, masks, discs, io.disc_radius_h)
+        return (obs, assignment, False) if found is None else (*found, True)
+
+    def _head_in(
+        self, bl, br, masks, cut, radius_h: tuple[float, float]
+    ) -> tuple[StereoBlobs, dict[str, int]] | None:
+        """The head found in cut-up masks, with the hands for it from the whole masks (None: none)."""
         cbl, cbr = (find_blobs(m, self.opts.skin) for m in cut)
         cobs, cassign = self._first_look(
             cbl, cbr, cut, self._stereo(cbl, cbr, self._greys, cut, None, None)
         )
-        if "head" not in cassign or not self._head_sized(cobs, cassign["head"]):
-            return obs, assignment, False
+        if "head" not in cassign or not self._head_sized(cobs, cassign["head"], radius_h):
+            return None
         head_pair = cobs.subset(np.arange(len(cobs)) == cassign["head"])
         self._release_blobs((cbl, cbr), head_pair, {"head": 0})
         window = self._depth_window(float(head_pair.points[0, 2]))
@@ -753,7 +772,7 @@ class BodyTracker:
         hands = hands_for_head(
             obs, len(whole), self.body.height_m, self.opts.identity.max_hand_elongation
         )
-        return obs, hands, True
+        return obs, hands
 
     def _hands_in_person_skin(
         self,
@@ -810,10 +829,20 @@ class BodyTracker:
             assignment = initial_assignment(obs, self.body.height_m)
         return obs, assignment
 
-    def _head_sized(self, obs: StereoBlobs, k: int) -> bool:
+    def _head_sized(
+        self, obs: StereoBlobs, k: int, radius_h: tuple[float, float] | None = None
+    ) -> bool:
         """Whether pair k has the size of a face with neck (0.057-0.075 H on the tuning renders)."""
-        lo, hi = self.opts.identity.head_radius_h
+        lo, hi = radius_h or self.opts.identity.head_radius_h
         return lo <= obs.radius_m[k] / self.body.height_m <= hi
+
+    def _lopsided(self, bl: Blobs, br: Blobs, obs: StereoBlobs, k: int) -> bool:
+        """Whether pair k's blobs differ in area by more than ``head_area_ratio``."""
+        limit = self.opts.identity.head_area_ratio
+        if limit <= 0:
+            return False
+        a, b = bl.areas[obs.left_index[k]], br.areas[obs.right_index[k]]
+        return max(a, b) > limit * min(a, b)
 
     def _cut_at_start(self, masks) -> tuple[np.ndarray, np.ndarray] | None:
         """Both masks with every large blob of 2-3 distance-transform cores cut (None: no cut)."""
@@ -1190,11 +1219,18 @@ class BodyTracker:
                     observed["head"] = None  # a hand, the held object or a merge, not the head
         lo = self.opts.likelihood
         regions = None
+        self._region_views = dict.fromkeys(ARMS)
         if lo.region_sigma_px > 0:
-            boxes = self._hand_boxes(pred if self.pf is not None and not started_now else None)
+            tracking = self.pf is not None and not started_now
+            boxes = self._hand_boxes(pred if tracking else None)
             regions = [
                 skin_closeness(m, lo.region_cap_px, b) for m, b in zip(masks, boxes, strict=True)
             ]
+            if tracking and lo.region_skip_hidden:
+                for arm in ARMS:
+                    self._region_views[arm] = hand_on_skin(
+                        self.views, regions, self._hand_ends(pred, arm)[0]
+                    )
         t1 = self.timers.add("cues", t0)
 
         pf = self.pf
