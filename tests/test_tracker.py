@@ -587,3 +587,28 @@ def test_a_hand_hidden_behind_a_bottle_does_not_stray_onto_the_neck(tmp_path: Pa
 
     assert late_error(False, 0) > 0.25  # the control: the scene does what it should
     assert max(late_error(True, s) for s in (0, 1)) < 0.06
+
+
+def test_hands_inside_a_blob_of_clothes_at_the_start_are_found_in_the_persons_colours(
+    tmp_path: Path,
+) -> None:
+    """Synthetic seed 17, pick-and-place no. 3 (as the benchmark renders it): a greyish-pink shirt
+    and sleeves lie in IVT's skin range, so the first look sees head, torso, arms and hands
+    as one blob and takes two specks (radius < 0.012 H) for the hands; the big blob becomes
+    static background and the real hands stay unseen (0.20-0.58 m off over frames 10-19
+    under tracker seeds 0-1).  A speck counts as a missing hand for the second look in the
+    person's own colours, where the shirt drops out (0.02-0.06 m)."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(
+        tmp_path / "pp03", "pick-and-place", 17, frames=20, demo_no=3, benchmark=True
+    )
+    rec = open_recording(folder)
+
+    def late_error(on: bool, seed: int) -> float:
+        opts = TrackerOptions.from_dict({"identity": {"person_look_specks": on}})
+        e = _hand_errors(track_recording(rec, opts, seed=seed), folder)
+        return float(max(np.nanmean(e[a][10:]) for a in ("left", "right")))
+
+    assert late_error(False, 0) > 0.3  # the control: the first look's specks
+    assert max(late_error(True, s) for s in (0, 1)) < 0.1

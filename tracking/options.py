@@ -111,6 +111,10 @@ class IdentityOptions:
     #: own skin colours, once the face has given them (a hand touching a
     #: skin-coloured box is one blob with it in the default range)
     person_skin_look: bool = True
+    #: ... also for a hand that the first look found as a speck (radius under
+    #: ``speck_radius_h``): the real hands were inside a blob of clothes in
+    #: IVT's range, which then became static background
+    person_look_specks: bool = False
     #: the blobs picked at initialisation leave the static map only where they
     #: have the person's own colours (not the piece of a box a hand merged with)
     release_person_skin: bool = True

@@ -802,7 +802,8 @@ class BodyTracker:
         found = hands_for_head(
             pairs.concat(head), len(pairs), self.body.height_m, o.identity.max_hand_elongation
         )
-        taken = [obs.points[assignment[a]] for a in ARMS if a in assignment]
+        taken = [obs.points[assignment[a]] for a in ARMS if a in assignment and a not in missing]
+        speck = o.identity.speck_radius_h * self.body.height_m
         new = {}
         for arm in missing:
             k = found.get(arm)
@@ -810,6 +811,8 @@ class BodyTracker:
                 continue
             if any(np.linalg.norm(pairs.points[k] - p) < o.identity.acquire_apart_m for p in taken):
                 continue
+            if arm in assignment and pairs.radius_m[k] < speck:
+                continue  # a speck again: the first look's stays
             new[arm] = k
         if not new:
             return None
@@ -1115,7 +1118,12 @@ class BodyTracker:
             io = self.opts.identity
             released_in = person_masks if io.release_person_skin else None
             self._release_blobs((bl, br), obs, whole, released_in)
-            missing = [a for a in ARMS if a not in assignment]
+            # a speck taken for a hand at the first look (the real hands inside a
+            # blob of clothes in IVT's range) is looked for again as a missing one
+            speck = io.speck_radius_h * self.body.height_m if io.person_look_specks else 0.0
+            missing = [
+                a for a in ARMS if a not in assignment or obs.radius_m[assignment[a]] < speck
+            ]
             if person_masks is not None and missing and io.person_skin_look:
                 more = self._hands_in_person_skin(person_masks, obs, assignment, missing)
                 if more is not None:
