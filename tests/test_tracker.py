@@ -437,7 +437,9 @@ def test_hidden_head_with_hands_in_view_does_not_restart(rec_folder: Path) -> No
     old, e_old = run(False)
     head_old = np.linalg.norm(old.positions.points["head"] - gt.points["head"][:40], axis=1)
     assert np.nanmedian(head_old[22:]) > 0.2  # measured 0.22-0.50 m
-    assert np.nanmean(e_old["left"][20:]) > 0.3  # measured 0.47-0.74 m, then lost
+    # measured 0.47-0.74 m, then lost; 0.18 m since the restart's first look takes a
+    # hand found as a speck again in the person's colours (identity.person_look_specks)
+    assert np.nanmean(e_old["left"][20:]) > 0.1
 
 
 def _board_late_errors(tmp_path: Path, static_layer: bool) -> list[float]:

@@ -114,7 +114,7 @@ class IdentityOptions:
     #: ... also for a hand that the first look found as a speck (radius under
     #: ``speck_radius_h``): the real hands were inside a blob of clothes in
     #: IVT's range, which then became static background
-    person_look_specks: bool = False
+    person_look_specks: bool = True
     #: the blobs picked at initialisation leave the static map only where they
     #: have the person's own colours (not the piece of a box a hand merged with)
     release_person_skin: bool = True
@@ -124,13 +124,13 @@ class IdentityOptions:
     #: a head-sized one, every large blob is cut to its largest inscribed disc and
     #: the head looked for again among those (a face merged with a box behind it
     #: on both sides), the face disc's metric radius / H within ``disc_radius_h``
-    disc_at_start: bool = False
+    disc_at_start: bool = True
     disc_radius_h: tuple[float, float] = (0.035, 0.07)
     #: at initialisation, a head pair whose two blobs' areas differ by more than
     #: this ratio merged with something in one view (a face's blobs agree within
     #: 1.35 on the tuning renders' first frames, 1.63 for a face merged with a
     #: box in one view) and is cut as a head that is not head-sized is (0 = off)
-    head_area_ratio: float = 0.0
+    head_area_ratio: float = 1.5
     #: depth noise (Kalman measurement) of a piece left of the cut-out face:
     #: the head and neck cut out cover different parts of a hand ~30 cm in
     #: front of them in the two views, so the pieces' disparity is off by
@@ -250,7 +250,7 @@ class LikelihoodOptions:
     #: no skin-region term for an arm in a view where no skin lies within the
     #: cap of its predicted hand: the hand is hidden there (behind a bottle), and
     #: the particles that stray onto other skin (the neck) would win
-    region_skip_hidden: bool = False
+    region_skip_hidden: bool = True
     #: "none": the paper's formula; "range": each term scaled to [0,1] over the
     #: particles per frame, as IVT's demos do (adaptive sharpness)
     normalisation: str = "none"

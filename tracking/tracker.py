@@ -733,7 +733,11 @@ class BodyTracker:
         A skin-coloured poster touching the face makes one blob with it, too
         large to be a head, so another blob is taken: where the head found is
         not head-sized, the blobs are cut where their distance transform has
-        2-3 cores and the head is looked for again.  The hands then come from
+        2-3 cores and the head is looked for again.  So is a head-sized one
+        whose two blobs differ in area (``head_area_ratio``: a face merged
+        with a box in one view).  Where no cut gives a head-sized head and the
+        first was not head-sized, the blobs are cut to their inscribed discs
+        (``disc_at_start``: a box behind the neck).  The hands then come from
         the whole masks (a piece of the poster is no hand), paired again where
         the new head says the person is.  Indices of the returned pairs refer
         to ``bl``/``br``, except the head's when it came from the cut masks
