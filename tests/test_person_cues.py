@@ -207,3 +207,36 @@ def test_a_view_where_the_hand_is_hidden_gives_no_region_term() -> None:
     assert both[1] - used[1] > 0.5 * (18.0 / 6.0) ** 2 * 0.4
     assert not any(hand_on_skin(views, c, np.array([[-0.5, 0.0, 2.0]])))
     np.testing.assert_allclose(region_term(views, c, P, 18.0, 6.0, [False, False]), 0.0)
+
+
+def test_person_mask_is_ivts_range_and_the_persons_wherever_they_lie() -> None:
+    """IVT's range is asked only in the face box where the person's range lies inside it;
+    the mask is the same as IVT's AND the person's (grown in the box) either way, also for
+    a person's range that rounding put one hue step outside IVT's (12 +- 6: up to 18)."""
+    from dataclasses import replace
+
+    from bimimic.tracking import skin
+
+    rng = np.random.default_rng(3)
+    hsv = np.stack(
+        [
+            rng.integers(0, 180, (120, 160)),
+            rng.integers(0, 256, (120, 160)),
+            rng.integers(0, 256, (120, 160)),
+        ],
+        axis=2,
+    ).astype(np.uint8)
+    bgr = cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)
+    base = SkinOptions(open_kernel=1, close_kernel=1)
+    box = (40, 20, 110, 90)
+    hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
+    for centre, tol, inside in ((8, 6, True), (12, 6, False), (-10, 5, True)):
+        person = replace(base, hue_centre=centre, hue_tolerance=tol, sat_min=40, sat_max=110)
+        assert skin._within(person, base) is inside
+        core = skin._in_ranges(hsv, person)
+        g = 2 * base.person_grow_px + 1
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (g, g))
+        core[20:90, 40:110] = cv2.dilate(core[20:90, 40:110], k)
+        ref = cv2.bitwise_and(skin._in_ranges(hsv, base), core)
+        got = skin_mask(bgr, base, person, box)
+        assert ref.any() and np.array_equal(got, ref)

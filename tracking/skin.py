@@ -45,6 +45,14 @@ def _hsv_ranges(opts: SkinOptions) -> list[tuple[np.ndarray, np.ndarray]]:
     ]
 
 
+def _within(inner: SkinOptions, outer: SkinOptions) -> bool:
+    """Whether every HSV interval of ``inner``'s range lies in one of ``outer``'s."""
+    return all(
+        any(np.all(lo >= olo) and np.all(hi <= ohi) for olo, ohi in _hsv_ranges(outer))
+        for lo, hi in _hsv_ranges(inner)
+    )
+
+
 def _in_ranges(hsv: np.ndarray, opts: SkinOptions) -> np.ndarray:
     ranges = _hsv_ranges(opts)
     mask = cv2.inRange(hsv, ranges[0][0], ranges[0][1])
@@ -70,18 +78,29 @@ def skin_mask(
     """
     opts = opts or SkinOptions()
     hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
-    mask = _in_ranges(hsv, opts)
-    if person is not None:
+    if person is None:
+        mask = _in_ranges(hsv, opts)
+    else:
         core = _in_ranges(hsv, person)
+        box = None
         if grow_box is not None and opts.person_grow_px > 0:
             x0, y0, x1, y1 = grow_box
             h, w = core.shape
             x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
             if x1 > x0 and y1 > y0:
+                box = (x0, y0, x1, y1)
                 g = 2 * opts.person_grow_px + 1
                 k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (g, g))
                 core[y0:y1, x0:x1] = cv2.dilate(core[y0:y1, x0:x1], k)
-        mask = cv2.bitwise_and(mask, core)
+        if _within(person, opts):
+            # the person's range lies inside opts': only the grown box can hold
+            # pixels outside opts' range, so opts' range is asked there alone
+            mask = core
+            if box is not None:
+                x0, y0, x1, y1 = box
+                mask[y0:y1, x0:x1] &= _in_ranges(hsv[y0:y1, x0:x1], opts)
+        else:
+            mask = cv2.bitwise_and(_in_ranges(hsv, opts), core)
     if opts.open_kernel > 1:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (opts.open_kernel,) * 2)
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, k)
