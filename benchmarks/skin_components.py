@@ -21,24 +21,43 @@ import timeit
 import numpy as np
 
 
+def arguments(doc: str, argv: list[str] | None) -> argparse.Namespace:
+    """``--frames`` and ``--repeat`` of the skin benchmarks; OpenCV on one thread."""
+    import cv2
+
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
+    p.add_argument("--frames", type=int, default=20)
+    p.add_argument("--repeat", type=int, default=5)
+    cv2.setNumThreads(1)  # the tracker's figure is a one-core one
+    return p.parse_args(argv)
+
+
+def hard_frames(frames: int):
+    """The demonstration and the left and right images of its first ``frames`` frames
+    (a hard synthetic unscrewing demonstration: skin-coloured distractors)."""
+    from bimimic.datasets.synth import SynthOptions, make_demo, render_frames
+
+    demo = make_demo("unscrewing", 0, 1, SynthOptions(hard=True))
+    images = []
+    for i, left, right in render_frames(demo):
+        if i >= frames:
+            break
+        images += [left, right]
+    return demo, images
+
+
+def best_per_item(fn, items: list, repeat: int) -> float:
+    """Seconds per item: the best of ``repeat`` passes of ``fn`` over all items."""
+    return min(timeit.repeat(lambda: [fn(x) for x in items], number=1, repeat=repeat)) / len(items)
+
+
 def main(argv: list[str] | None = None) -> int:
     import cv2
 
-    from bimimic.datasets.synth import SynthOptions, make_demo, render_frames
     from bimimic.tracking.skin import components, skin_mask
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--frames", type=int, default=20)
-    p.add_argument("--repeat", type=int, default=5)
-    args = p.parse_args(argv)
-    cv2.setNumThreads(1)  # the tracker's figure is a one-core one
-
-    demo = make_demo("unscrewing", 0, 1, SynthOptions(hard=True))
-    masks = []
-    for i, left, right in render_frames(demo):
-        if i >= args.frames:
-            break
-        masks += [skin_mask(left), skin_mask(right)]
+    args = arguments(__doc__, argv)
+    masks = [skin_mask(im) for im in hard_frames(args.frames)[1]]
 
     def default(m: np.ndarray):
         return cv2.connectedComponentsWithStats(m, connectivity=8)
@@ -50,12 +69,8 @@ def main(argv: list[str] | None = None) -> int:
             np.array_equal(x, y) for x, y in zip(a[1:], b[1:], strict=True)
         )
 
-    def per_mask(fn) -> float:
-        return min(
-            timeit.repeat(lambda: [fn(m) for m in masks], number=1, repeat=args.repeat)
-        ) / len(masks)
-
-    t_default, t_grana = per_mask(default), per_mask(components)
+    t_default = best_per_item(default, masks, args.repeat)
+    t_grana = best_per_item(components, masks, args.repeat)
     out = {
         "benchmark": "skin_components",
         "masks": len(masks),

@@ -15,34 +15,22 @@ The last line printed is one JSON object.
 
 from __future__ import annotations
 
-import argparse
 import json
-import timeit
 
 import numpy as np
+from skin_components import arguments, best_per_item, hard_frames  # benchmarks/ is sys.path[0]
 
 
 def main(argv: list[str] | None = None) -> int:
     import cv2
 
     from bimimic.calibration.rig import project
-    from bimimic.datasets.synth import SynthOptions, make_demo, render_frames
     from bimimic.tracking import skin
     from bimimic.tracking.options import SkinOptions
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--frames", type=int, default=20)
-    p.add_argument("--repeat", type=int, default=5)
-    args = p.parse_args(argv)
-    cv2.setNumThreads(1)  # the tracker's figure is a one-core one
-
-    demo = make_demo("unscrewing", 0, 1, SynthOptions(hard=True))
+    args = arguments(__doc__, argv)
+    demo, images = hard_frames(args.frames)
     opts = SkinOptions()
-    images = []
-    for i, left, right in render_frames(demo):
-        if i >= args.frames:
-            break
-        images += [left, right]
     head = demo.world_point("head")[0]
     uv = project(demo.rig.left, head[None])[0]
     person = skin.person_skin(images[0], skin.skin_mask(images[0], opts), uv, 20.0, opts)
@@ -67,12 +55,8 @@ def main(argv: list[str] | None = None) -> int:
 
     same = all(np.array_equal(before(im), now(im)) for im in images)
 
-    def per_image(fn) -> float:
-        return min(
-            timeit.repeat(lambda: [fn(im) for im in images], number=1, repeat=args.repeat)
-        ) / len(images)
-
-    t_before, t_now = per_image(before), per_image(now)
+    t_before = best_per_item(before, images, args.repeat)
+    t_now = best_per_item(now, images, args.repeat)
     out = {
         "benchmark": "skin_mask",
         "images": len(images),

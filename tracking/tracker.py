@@ -212,8 +212,6 @@ class BodyTracker:
         self._skin = self.opts.skin  # narrowed to the person's face colour once it is found
         self._prev_points: dict[str, np.ndarray] | None = None
         self._greys: tuple[np.ndarray, np.ndarray] | None = None  # this frame's, from cues()
-        #: per arm, the views whose skin-region term counts this frame (None: all)
-        self._region_views: dict[str, list[bool] | None] = dict.fromkeys(ARMS)
         self._setup_model()
 
     # ------------------------------------------------------------------ model
@@ -312,8 +310,12 @@ class BodyTracker:
         observed: dict[str, np.ndarray | None],
         gradients: list[np.ndarray],
         regions: list[np.ndarray] | None = None,
+        region_views: dict[str, list[bool]] | None = None,
     ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """Per-partition (P,3) log-likelihood terms (torso, left, right), per-limb g, points."""
+        """Per-partition (P,3) log-likelihood terms (torso, left, right), per-limb g, points.
+
+        ``region_views``: per arm, the views whose skin-region term counts (default all).
+        """
         pts = self.model_points(state)
         lo = self.opts.likelihood
         w = lo.depth_weight
@@ -340,7 +342,7 @@ class BodyTracker:
                     self._hand_ends(pts, arm),
                     lo.region_cap_px,
                     lo.region_sigma_px,
-                    self._region_views.get(arm),
+                    (region_views or {}).get(arm),
                 )
         return parts + self._torso_prior(state)[:, None] * (np.arange(3) == 0), g, pts
 
@@ -807,7 +809,6 @@ class BodyTracker:
             pairs.concat(head), len(pairs), self.body.height_m, o.identity.max_hand_elongation
         )
         taken = [obs.points[assignment[a]] for a in ARMS if a in assignment and a not in missing]
-        speck = o.identity.speck_radius_h * self.body.height_m
         new = {}
         for arm in missing:
             k = found.get(arm)
@@ -815,7 +816,7 @@ class BodyTracker:
                 continue
             if any(np.linalg.norm(pairs.points[k] - p) < o.identity.acquire_apart_m for p in taken):
                 continue
-            if arm in assignment and pairs.radius_m[k] < speck:
+            if arm in assignment and pairs.radius_m[k] < self._speck_m:
                 continue  # a speck again: the first look's stays
             new[arm] = k
         if not new:
@@ -835,6 +836,11 @@ class BodyTracker:
             obs = self._stereo(bl, br, self._greys, masks, None, window)
             assignment = initial_assignment(obs, self.body.height_m)
         return obs, assignment
+
+    @property
+    def _speck_m(self) -> float:
+        """The radius (m) under which a point is a speck, not a hand (``speck_radius_h`` H)."""
+        return self.opts.identity.speck_radius_h * self.body.height_m
 
     def _head_sized(
         self, obs: StereoBlobs, k: int, radius_h: tuple[float, float] | None = None
@@ -1124,7 +1130,7 @@ class BodyTracker:
             self._release_blobs((bl, br), obs, whole, released_in)
             # a speck taken for a hand at the first look (the real hands inside a
             # blob of clothes in IVT's range) is looked for again as a missing one
-            speck = io.speck_radius_h * self.body.height_m if io.person_look_specks else 0.0
+            speck = self._speck_m if io.person_look_specks else 0.0
             missing = [
                 a for a in ARMS if a not in assignment or obs.radius_m[assignment[a]] < speck
             ]
@@ -1222,7 +1228,7 @@ class BodyTracker:
                 sizes,
                 candidates,
                 depth_noise,
-                io.speck_radius_h * H,
+                self._speck_m,
             )
             gate = self.opts.filter.head_anchor_gate_m
             anchored = self._anchored_head()
@@ -1231,7 +1237,7 @@ class BodyTracker:
                     observed["head"] = None  # a hand, the held object or a merge, not the head
         lo = self.opts.likelihood
         regions = None
-        self._region_views = dict.fromkeys(ARMS)
+        region_views: dict[str, list[bool]] = {}
         if lo.region_sigma_px > 0:
             tracking = self.pf is not None and not started_now
             boxes = self._hand_boxes(pred if tracking else None)
@@ -1240,7 +1246,7 @@ class BodyTracker:
             ]
             if tracking and lo.region_skip_hidden:
                 for arm in ARMS:
-                    self._region_views[arm] = hand_on_skin(
+                    region_views[arm] = hand_on_skin(
                         self.views, regions, self._hand_ends(pred, arm)[0]
                     )
         t1 = self.timers.add("cues", t0)
@@ -1280,7 +1286,7 @@ class BodyTracker:
             elif layer > 0:
                 pf.diffuse(self._diffusion_std(velocity) * (0.5**layer))
             t1 = self.timers.add("prediction", t1)
-            parts, _, _ = self._likelihood(pf.particles, observed, grads, regions)
+            parts, _, _ = self._likelihood(pf.particles, observed, grads, regions, region_views)
             pf.weight(parts.sum(axis=1), betas[layer])
             t1 = self.timers.add("likelihood", t1)
             if layer < layers - 1:
