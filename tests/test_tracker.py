@@ -591,6 +591,29 @@ def test_a_hand_hidden_behind_a_bottle_does_not_stray_onto_the_neck(tmp_path: Pa
     assert max(late_error(True, s) for s in (0, 1)) < 0.06
 
 
+def test_a_hand_taken_from_a_board_at_the_start_is_handed_over_once_it_moves(
+    tmp_path: Path,
+) -> None:
+    """Synthetic seed 16, pouring no. 1 (as the benchmark renders it): the right arm cuts a
+    skin-coloured board behind it into two hand-sized pieces, and the first look takes
+    one of them, 0.32 m from the hand, for the right hand.  The real hand starts as static
+    background and, once it moves, is a blob the track never takes (0.52-0.53 m off over
+    frames 45-59 under tracker seeds 0-2).  A track that has not moved since the start is handed over to a
+    moving, free, hand-sized point on its side (0.02-0.03 m)."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(tmp_path / "p01", "pouring", 16, frames=60, demo_no=1, benchmark=True)
+    rec = open_recording(folder)
+
+    def late_error(handover_s: float, seed: int) -> float:
+        opts = TrackerOptions.from_dict({"identity": {"still_handover_s": handover_s}})
+        e = _hand_errors(track_recording(rec, opts, seed=seed), folder)
+        return float(np.nanmean(e["right"][45:]))
+
+    assert late_error(0.0, 0) > 0.3  # the control: the board's piece all along
+    assert max(late_error(1.0, s) for s in (0, 1)) < 0.1
+
+
 def test_hands_inside_a_blob_of_clothes_at_the_start_are_found_in_the_persons_colours(
     tmp_path: Path,
 ) -> None:

@@ -195,6 +195,10 @@ class IdentityTracker:
                 _make_kalman(self.dt, self.opts, obs.points[k]), float(obs.areas[k])
             )
 
+    def restart(self, name: str, point: np.ndarray, area: float) -> None:
+        """Start the entity's track again at a point (its old track is dropped)."""
+        self.tracks[name] = _Track(_make_kalman(self.dt, self.opts, point), float(area))
+
     def predict(self) -> None:
         for t in self.tracks.values():
             t.kf.predict()

@@ -115,6 +115,17 @@ class IdentityOptions:
     #: ``speck_radius_h``): the real hands were inside a blob of clothes in
     #: IVT's range, which then became static background
     person_look_specks: bool = True
+    #: a hand track whose point has stayed within ``still_m`` of where it started
+    #: for this long (s) is handed over to a free, compact, hand-sized point on its
+    #: side within reach, on fresh (not static) skin, seen ``handover_frames``
+    #: frames running: the start took a piece of skin-coloured background, and the
+    #: real hand, static background itself at the first frame, appears once it
+    #: moves (0 = off; a board piece's point wanders 3-4 cm as the arm cuts it)
+    still_handover_s: float = 1.0
+    still_m: float = 0.08
+    handover_frames: int = 3
+    #: ... counted from the start only (False: from wherever the track stopped)
+    still_since_start: bool = True
     #: the blobs picked at initialisation leave the static map only where they
     #: have the person's own colours (not the piece of a box a hand merged with)
     release_person_skin: bool = True
@@ -196,6 +207,14 @@ class IdentityOptions:
             raise ValueError(f"acquire_apart_m must be >= 0 (0 = off), got {self.acquire_apart_m}")
         if not self.speck_radius_h >= 0:
             raise ValueError(f"speck_radius_h must be >= 0 (0 = off), got {self.speck_radius_h}")
+        if not self.still_handover_s >= 0:
+            raise ValueError(
+                f"still_handover_s must be >= 0 (0 = off), got {self.still_handover_s}"
+            )
+        if not self.still_m > 0:
+            raise ValueError(f"still_m must be positive, got {self.still_m}")
+        if not self.handover_frames >= 1:
+            raise ValueError(f"handover_frames must be >= 1, got {self.handover_frames}")
         if not self.speck_near_m >= 0:
             raise ValueError(f"speck_near_m must be >= 0, got {self.speck_near_m}")
 

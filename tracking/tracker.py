@@ -203,6 +203,10 @@ class BodyTracker:
         self.missing_hand = dict.fromkeys(ARMS, 0)
         self.missing_head = 0
         self._lost = 0  # frames in a row without any head or hand
+        #: per arm, while its hand has not moved since the start: [start point, frames,
+        #: frames running with a point to hand over to, that point]
+        #: (``identity.still_handover_s``)
+        self._still: dict[str, list | None] = dict.fromkeys(ARMS)
         self._persist: list[np.ndarray | None] = [None, None]  # uint16 runs of skin frames
         self._static_skin: np.ndarray | None = None  # left image: skin that was background
         self._raw_left_mask: np.ndarray | None = None  # this frame's, static skin included
@@ -437,6 +441,10 @@ class BodyTracker:
         parts[:, 4:] += self.rng.standard_normal((P, 8)) * 0.1
         self.pf = ParticleFilter(parts, self.limits, self.rng)
         self.ids.start(obs, assignment)
+        self._still = {
+            a: [obs.points[assignment[a]].copy(), 0, 0, None] if a in assignment else None
+            for a in ARMS
+        }
         for arm in ARMS:
             if arm in assignment:
                 hand = obs.points[assignment[arm]]
@@ -974,6 +982,96 @@ class BodyTracker:
         bl, br = (find_blobs(m, self._skin) for m in cut)
         return self._stereo(bl, br, greys, tuple(cut), None, window)
 
+    def _still_handover(self, obs, observed, allowed) -> None:
+        """Hand a track that has not moved since the start over to a moving hand (in place).
+
+        The start can take a hand-sized piece of skin-coloured background for
+        a hand (a board cut in two by the arm); every other skin pixel of the
+        first frame, the real hand's too, starts as static background, and the
+        track keeps to the piece, which never moves.  Once the real hand moves
+        it is a blob on fresh pixels: a free, compact, hand-sized point on the
+        arm's side within reach, off the static skin and 12 cm or more from the
+        points taken.  Seen ``handover_frames`` frames running, it gets the track.
+        """
+        io = self.opts.identity
+        need = int(round(io.still_handover_s / self.dt))
+        for arm in ARMS:
+            st = self._still[arm]
+            if arm not in self.ids.tracks:
+                self._still[arm] = None
+                continue
+            if observed[arm] is None:
+                continue
+            if st is None:
+                if io.still_since_start:
+                    continue
+                st = self._still[arm] = [observed[arm].copy(), 0, 0, None]
+            if np.linalg.norm(observed[arm] - st[0]) > io.still_m:
+                # it moved: a hand (or, counted from here, still again)
+                fresh = [observed[arm].copy(), 0, 0, None]
+                self._still[arm] = None if io.still_since_start else fresh
+                continue
+            st[1] += 1
+            if st[1] < need or not len(obs):
+                continue
+            R, o = body_to_track(self.prev_estimates[-1][None])
+            side_y = (obs.points - o[0]) @ R[0][:, 1]  # body-frame y of each point
+            # hand-sized as at the start (blobs.hands_for_head), and no speck
+            H = self.body.height_m
+            ok = (obs.radius_m >= max(0.008 * H, self._speck_m)) & (obs.radius_m <= 0.05 * H)
+            ok &= obs.elongation <= io.max_hand_elongation
+            ok &= side_y > -0.1 if arm == "left" else side_y < 0.1
+            if observed["head"] is not None:  # and on its side of the head, as at the start
+                sign = 1.0 if arm == "left" else -1.0
+                ok &= sign * (obs.points[:, 0] - observed["head"][0]) >= 0.0
+            c, rad, zmax = allowed[arm]
+            ok &= (np.linalg.norm(obs.points - c, axis=1) <= rad) & (obs.points[:, 2] <= zmax)
+            # apart in each view too: a second pairing of a taken hand's blob lies
+            # 20 cm off in depth but on that hand in one image
+            for p in observed.values():
+                if p is None:
+                    continue
+                ok &= np.linalg.norm(obs.points - p, axis=1) >= io.acquire_apart_m
+                for view in self.views:
+                    disc = self._image_disc(view, p, io.acquire_apart_m)
+                    if disc is not None:
+                        uv = project_points(view, obs.points[:, None, :])[:, 0]
+                        ok &= ~(np.linalg.norm(uv - disc[0], axis=1) < disc[1])
+            share = np.ones(len(obs))
+            for k in np.flatnonzero(ok):
+                share[k] = self._static_share(obs.points[k], obs.radius_m[k])
+            ok &= share < 0.25
+            if st[2] and st[3] is not None:  # the same thing as last frame's, not a flicker
+                ok &= np.linalg.norm(obs.points - st[3], axis=1) <= 0.1
+            if not ok.any():
+                st[2], st[3] = 0, None
+                continue
+            # the freshest skin (a moving hand), the largest among equals
+            idx = np.flatnonzero(ok)
+            k = int(idx[np.lexsort((-obs.areas[idx], np.round(share[idx], 1)))[0]])
+            st[2], st[3] = st[2] + 1, obs.points[k].copy()
+            if st[2] < io.handover_frames:
+                continue
+            self.ids.restart(arm, obs.points[k], obs.areas[k])
+            observed[arm] = obs.points[k].copy()
+            self.missing_hand[arm] = max(self.missing_hand[arm], 4)  # fused as a hand found again
+            self._still[arm] = None
+
+    def _static_share(self, X: np.ndarray, r_m: float) -> float:
+        """The share of static skin in the left image within half the radius of point X."""
+        if self._static_skin is None:
+            return 0.0
+        disc = self._image_disc(self.views[0], X, 0.5 * r_m)
+        if disc is None:
+            return 0.0
+        (u, v), r = disc
+        h, w = self._static_skin.shape
+        x0, x1 = max(int(u - r), 0), min(int(u + r) + 1, w)
+        y0, y1 = max(int(v - r), 0), min(int(v + r) + 1, h)
+        if x1 <= x0 or y1 <= y0:
+            return 0.0
+        return float(self._static_skin[y0:y1, x0:x1].mean())
+
     def _hand_boxes(self, pred: dict[str, np.ndarray] | None) -> list[tuple | None]:
         """Per camera, the image box where the skin-region cue can be asked (None: all)."""
         if pred is None:
@@ -1230,6 +1328,8 @@ class BodyTracker:
                 depth_noise,
                 self._speck_m,
             )
+            if io.still_handover_s > 0:
+                self._still_handover(obs, observed, allowed)
             gate = self.opts.filter.head_anchor_gate_m
             anchored = self._anchored_head()
             if gate > 0 and anchored is not None and observed["head"] is not None:
