@@ -141,6 +141,8 @@ def _first_head_error(folder, identity: dict) -> float:
     tracker = BodyTracker(rec.rig, rec.meta["body_height_m"], opts, 0, rec.fps)
     _, t, left, right = next(iter(rec.frames(0, 1)))
     res = tracker.step(0, t, left, right)
+    if "head" not in res.points_track:
+        return float("nan")  # not started: no head found
     return float(np.linalg.norm(tracker.to_world(res.points_track["head"]) - truth))
 
 
@@ -171,6 +173,52 @@ def test_a_face_merged_with_a_box_behind_it_is_found_as_its_inscribed_disc(tmp_p
     assert _first_head_error(folder, {"disc_at_start": True}) < 0.12
 
 
+def _first_hands_error(folder, identity: dict) -> float:
+    """The larger world distance (m) of the first frame's hand estimates from the true hands."""
+    from bimimic.capture.recording import open_recording
+    from bimimic.motion_csv import read_joint_position_csv
+    from bimimic.tracking.options import TrackerOptions
+    from bimimic.tracking.tracker import BodyTracker
+
+    rec = open_recording(folder)
+    truth = read_joint_position_csv(folder / "ground_truth.csv").points
+    opts = TrackerOptions.from_dict({"identity": identity})
+    tracker = BodyTracker(rec.rig, rec.meta["body_height_m"], opts, 0, rec.fps)
+    _, t, left, right = next(iter(rec.frames(0, 1)))
+    res = tracker.step(0, t, left, right)
+    return max(
+        float(np.linalg.norm(tracker.to_world(res.points_track[n]) - truth[n][0]))
+        for n in ("left_hand", "right_hand")
+    )
+
+
+def test_a_person_in_skin_coloured_clothes_is_found_by_colour(tmp_path):
+    """First frame of synthetic seed 30, pick-and-place no. 1 (not a hard recording): a
+    taupe shirt lies inside IVT's skin range, so face, shirt, sleeves and hands are one
+    blob too large for a head, and no head is found (the tracker waited 25 frames, then
+    started 0.4 m off).  Split by hue and saturation, the skin's colour holds face and
+    hands as blobs of their own."""
+    from _tracker_data import make_recording
+
+    folder = make_recording(
+        tmp_path / "pp01", "pick-and-place", 30, frames=1, demo_no=1, benchmark=True
+    )
+    assert not np.isfinite(_first_head_error(folder, {"colour_split_at_start": False}))
+    assert _first_head_error(folder, {"colour_split_at_start": True}) < 0.1
+    assert _first_hands_error(folder, {"colour_split_at_start": True}) < 0.15  # 0.103 measured
+
+
+def test_a_box_is_not_the_head_of_a_person_in_skin_coloured_clothes(tmp_path):
+    """First frame of synthetic seed 17, unscrewing no. 4: a charcoal shirt inside IVT's range
+    makes the person one blob, and the first look takes a head-sized box for the head, with
+    no hand (0.34 m off).  A head with no hand sends the first look to the colour split."""
+    from _tracker_data import make_recording
+
+    folder = make_recording(tmp_path / "u04", "unscrewing", 17, frames=1, demo_no=4, benchmark=True)
+    assert _first_head_error(folder, {"colour_split_at_start": False}) > 0.25
+    assert _first_head_error(folder, {"colour_split_at_start": True}) < 0.1
+
+
 def test_bad_new_options_are_clear_errors():
     import pytest
 
@@ -199,6 +247,10 @@ def test_bad_new_options_are_clear_errors():
         ({"stereo": {"one_view_radius_h": 0.5}}, "one_view_radius_h must be two numbers"),
         ({"stereo": {"one_view_radius_h": [0.04, 0.02]}}, "one_view_radius_h must be two"),
         ({"stereo": {"one_view_min_growth": 0}}, "one_view_min_growth must be > 0"),
+        ({"identity": {"colour_split_at_start": "on"}}, "colour_split_at_start must be bool"),
+        ({"identity": {"still_handover_s": -1.0}}, "still_handover_s must be >= 0"),
+        ({"identity": {"still_m": 0.0}}, "still_m must be positive"),
+        ({"identity": {"handover_frames": 0}}, "handover_frames must be >= 1"),
     ):
         with pytest.raises(ValueError, match=msg):
             TrackerOptions.from_dict(bad)

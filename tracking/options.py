@@ -124,11 +124,14 @@ class IdentityOptions:
     still_handover_s: float = 1.0
     still_m: float = 0.08
     handover_frames: int = 3
-    #: ... counted from the start only (False: from wherever the track stopped)
-    still_since_start: bool = True
     #: the blobs picked at initialisation leave the static map only where they
     #: have the person's own colours (not the piece of a box a hand merged with)
     release_person_skin: bool = True
+    #: at initialisation, where the head found has no hand (or no head is found),
+    #: the large blobs are split in two by colour (``tracking.clothes``) and head
+    #: and hands looked for in each colour: clothes in the skin range made the
+    #: person one blob
+    colour_split_at_start: bool = True
     #: the metric radius (a disc of the blob's area) of a face with neck, / H
     head_radius_h: tuple[float, float] = (0.045, 0.08)
     #: at initialisation, where the head found is not head-sized and no cut gives

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time as _time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -33,6 +33,7 @@ from bimimic.tracking.blobs import (
     one_view_pairs,
     refine_stereo_depth,
 )
+from bimimic.tracking.clothes import colour_split
 from bimimic.tracking.contour import (
     ViewGeometry,
     cone_contour_means,
@@ -60,6 +61,8 @@ from bimimic.tracking.smoothing import smooth_runs
 
 #: px: the smallest blob cut apart at initialisation (a head at 4 m is ~2000 px)
 _SPLIT_MIN_AREA = 1500.0
+#: a blob this large (px) may hold a person in skin-coloured clothes (a face at 1.2 m: ~6000)
+_COLOUR_SPLIT_MIN_AREA = 6000.0
 #: the distance-transform fractions tried at initialisation (a poster is wider than a head)
 _START_FRACTIONS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
 #: m: a piece this near a blob pair's point is that pair (a blob that was not cut)
@@ -737,8 +740,10 @@ class BodyTracker:
             return None
         return self._layer_pieces(points, areas), arms
 
-    def _initial_look(self, bl, br, masks, obs) -> tuple[StereoBlobs, dict[str, int], bool]:
-        """Head and hands at (re-)initialisation, and whether the head came from cut masks.
+    def _initial_look(
+        self, bl, br, masks, obs, images
+    ) -> tuple[StereoBlobs, dict[str, int], frozenset[str]]:
+        """Head and hands at (re-)initialisation, and the entities found in cut masks.
 
         A skin-coloured poster touching the face makes one blob with it, too
         large to be a head, so another blob is taken: where the head found is
@@ -749,24 +754,65 @@ class BodyTracker:
         first was not head-sized, the blobs are cut to their inscribed discs
         (``disc_at_start``: a box behind the neck).  The hands then come from
         the whole masks (a piece of the poster is no hand), paired again where
-        the new head says the person is.  Indices of the returned pairs refer
-        to ``bl``/``br``, except the head's when it came from the cut masks
-        (its blob boxes are released here).
+        the new head says the person is.  Where the head found has no hand
+        (or there is no head) the large blobs are split by colour
+        (``colour_split_at_start``: clothes in the skin range) and head and
+        hands taken from the colour that explains the most hands.  Indices of
+        the returned pairs refer to ``bl``/``br``, except those of the
+        entities returned as found in cut masks (their blob boxes are
+        released here).
         """
+        none: frozenset[str] = frozenset()
         obs, assignment = self._first_look(bl, br, masks, obs)
+        io = self.opts.identity
+        if io.colour_split_at_start and len(assignment) <= 1:
+            found = self._colour_look(masks, images)
+            if found is not None:
+                return *found, frozenset(found[1])
         if "head" not in assignment:
-            return obs, assignment, False
+            return obs, assignment, none
         sized = self._head_sized(obs, assignment["head"])
         if sized and not self._lopsided(bl, br, obs, assignment["head"]):
-            return obs, assignment, False
-        io = self.opts.identity
+            return obs, assignment, none
         cut = self._cut_at_start(masks) if io.split_at_start else None
         found = None if cut is None else self._head_in(bl, br, masks, cut, io.head_radius_h)
         if found is None and io.disc_at_start and not sized:
             # no cut gave a face: the face as the merged blob's roundest part
             discs = tuple(inscribed_discs(m, _SPLIT_MIN_AREA) for m in masks)
             found = self._head_in(bl, br, masks, discs, io.disc_radius_h)
-        return (obs, assignment, False) if found is None else (*found, True)
+        return (obs, assignment, none) if found is None else (*found, frozenset({"head"}))
+
+    def _colour_look(self, masks, images) -> tuple[StereoBlobs, dict[str, int]] | None:
+        """Head and hands in the masks split by colour, the colour with the most hands.
+
+        None where no large blob was split or no colour gives a head-sized
+        head with a hand.  The blobs of what is found leave the static map.
+        """
+        split = colour_split(images, masks, _COLOUR_SPLIT_MIN_AREA)
+        if split is None:
+            return None
+        # a colour's blobs end differently in the two views where the face meets the
+        # hair or the collar (the face's centroids 22 px off the epipolar line on seed
+        # 30 pouring_04); the depth is refined by the grey images' correlation anyway
+        so = self.opts.stereo
+        so = replace(so, max_epipolar_px=1.5 * so.max_epipolar_px)
+        best = None
+        for cut in split:
+            cbl, cbr = (find_blobs(m, self.opts.skin) for m in cut)
+            cobs = self._stereo(cbl, cbr, self._greys, cut, None, None, so)
+            cobs, cassign = self._first_look(cbl, cbr, cut, cobs, so)
+            if "head" not in cassign or len(cassign) < 2:
+                continue
+            if not self._head_sized(cobs, cassign["head"]):
+                continue
+            # the most hands; among equals the highest head (y is down), as at the first look
+            score = len(cassign) - 0.1 * cobs.points[cassign["head"], 1]
+            if best is None or score > best[0]:
+                best = (score, (cbl, cbr), cobs, cassign)
+        if best is None:
+            return None
+        self._release_blobs(best[1], best[2], best[3])
+        return best[2], best[3]
 
     def _head_in(
         self, bl, br, masks, cut, radius_h: tuple[float, float]
@@ -836,12 +882,12 @@ class BodyTracker:
             assignment[arm] = len(obs) + j
         return obs.concat(pairs.subset(keep)), assignment
 
-    def _first_look(self, bl, br, masks, obs) -> tuple[StereoBlobs, dict[str, int]]:
+    def _first_look(self, bl, br, masks, obs, so=None) -> tuple[StereoBlobs, dict[str, int]]:
         """Head and hands with no history; paired again where the head says the person is."""
         assignment = initial_assignment(obs, self.body.height_m)
         if "head" in assignment and self.opts.stereo.depth_window:
             window = self._depth_window(float(obs.points[assignment["head"], 2]))
-            obs = self._stereo(bl, br, self._greys, masks, None, window)
+            obs = self._stereo(bl, br, self._greys, masks, None, window, so)
             assignment = initial_assignment(obs, self.body.height_m)
         return obs, assignment
 
@@ -997,19 +1043,15 @@ class BodyTracker:
         need = int(round(io.still_handover_s / self.dt))
         for arm in ARMS:
             st = self._still[arm]
+            if st is None:
+                continue
             if arm not in self.ids.tracks:
                 self._still[arm] = None
                 continue
             if observed[arm] is None:
                 continue
-            if st is None:
-                if io.still_since_start:
-                    continue
-                st = self._still[arm] = [observed[arm].copy(), 0, 0, None]
             if np.linalg.norm(observed[arm] - st[0]) > io.still_m:
-                # it moved: a hand (or, counted from here, still again)
-                fresh = [observed[arm].copy(), 0, 0, None]
-                self._still[arm] = None if io.still_since_start else fresh
+                self._still[arm] = None  # it moved: a hand
                 continue
             st[1] += 1
             if st[1] < need or not len(obs):
@@ -1209,12 +1251,12 @@ class BodyTracker:
         obs = self._stereo(bl, br, self._greys, masks, expected, window)
         started_now = False
         if self.pf is None:
-            obs, assignment, head_from_cut = self._initial_look(bl, br, masks, obs)
+            obs, assignment, from_cut = self._initial_look(bl, br, masks, obs, (left, right))
             if "head" not in assignment:
                 self.timers.add("cues", t0)
                 return self._empty_result(index, t, (bl, br), obs, masks)
             self._start(obs, assignment)
-            whole = {n: k for n, k in assignment.items() if not (head_from_cut and n == "head")}
+            whole = {n: k for n, k in assignment.items() if n not in from_cut}
             person_masks = None
             if self.opts.skin.person:
                 self._skin = self._learn_person_skin(left, masks[0])
@@ -1427,9 +1469,9 @@ class BodyTracker:
         reach = self.body.upper_arm + self.body.forearm + self.body.tcp_distance
         return z - reach - so.window_front_m, z + so.window_behind_m
 
-    def _stereo(self, bl, br, greys, masks, expected, window) -> StereoBlobs:
-        """Blob pairs, triangulated, with the refined depths."""
-        so = self.opts.stereo
+    def _stereo(self, bl, br, greys, masks, expected, window, so=None) -> StereoBlobs:
+        """Blob pairs, triangulated, with the refined depths (``so``: other stereo options)."""
+        so = so or self.opts.stereo
         obs = match_stereo_blobs(self.track_rig, bl, br, so, expected, window)
         if so.refine_depth and len(obs):
             obs = refine_stereo_depth(self.track_rig, obs, bl, br, greys, masks, so)
