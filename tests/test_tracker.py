@@ -622,7 +622,9 @@ def test_hands_inside_a_blob_of_clothes_at_the_start_are_found_in_the_persons_co
     as one blob and takes two specks (radius < 0.012 H) for the hands; the big blob becomes
     static background and the real hands stay unseen (0.20-0.58 m off over frames 10-19
     under tracker seeds 0-1).  A speck counts as a missing hand for the second look in the
-    person's own colours, where the shirt drops out (0.02-0.06 m)."""
+    person's own colours, where the shirt drops out (0.02-0.06 m).  The colour split at the
+    start (``colour_split_at_start``, a default since) finds the hands at once here, so it
+    is off in both arms of the test, which is about the specks."""
     from bimimic.capture.recording import open_recording
 
     folder = make_recording(
@@ -630,10 +632,14 @@ def test_hands_inside_a_blob_of_clothes_at_the_start_are_found_in_the_persons_co
     )
     rec = open_recording(folder)
 
-    def late_error(on: bool, seed: int) -> float:
-        opts = TrackerOptions.from_dict({"identity": {"person_look_specks": on}})
+    def late_error(identity: dict, seed: int) -> float:
+        opts = TrackerOptions.from_dict({"identity": identity})
         e = _hand_errors(track_recording(rec, opts, seed=seed), folder)
         return float(max(np.nanmean(e[a][10:]) for a in ("left", "right")))
 
-    assert late_error(False, 0) > 0.3  # the control: the first look's specks
-    assert max(late_error(True, s) for s in (0, 1)) < 0.1
+    def specks(on: bool) -> dict:
+        return {"person_look_specks": on, "colour_split_at_start": False}
+
+    assert late_error(specks(False), 0) > 0.3  # the control: the first look's specks
+    assert max(late_error(specks(True), s) for s in (0, 1)) < 0.1
+    assert late_error({}, 0) < 0.1  # the defaults
