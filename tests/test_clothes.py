@@ -5,8 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from bimimic.tracking.clothes import colour_split
-from bimimic.tracking.skin import find_blobs, skin_mask
+from bimimic.tracking.clothes import colour_split, in_large_blob
+from bimimic.tracking.skin import components, find_blobs, skin_mask
 
 
 def _person(shirt_bgr: tuple[int, int, int], shift: int) -> np.ndarray:
@@ -50,3 +50,19 @@ def test_no_large_blob_no_split() -> None:
     cv2.circle(img, (80, 60), 20, (95, 115, 150), -1)
     mask = skin_mask(img)
     assert colour_split((img, img), (mask, mask), 6000.0) is None
+
+
+def test_a_face_of_its_own_is_not_in_a_large_blob() -> None:
+    """The colour split's head must have been part of a large blob (a person in skin-coloured
+    clothes), not a face of its own next to a large skin-coloured table."""
+    person = skin_mask(_person((125, 138, 158), 0))
+    _, labels, stats, _ = components(person)
+    assert in_large_blob(labels, stats, np.array([160.0, 60.0]), 6000.0)  # the face
+    alone = np.zeros_like(person)
+    cv2.circle(alone, (160, 60), 30, 255, -1)  # a face on its own ...
+    cv2.rectangle(alone, (20, 150), (300, 230), 255, -1)  # ... above a table
+    _, labels, stats, _ = components(alone)
+    assert not in_large_blob(labels, stats, np.array([160.0, 60.0]), 6000.0)
+    assert in_large_blob(labels, stats, np.array([160.0, 190.0]), 6000.0)
+    assert not in_large_blob(labels, stats, np.array([5.0, 5.0]), 6000.0)  # the background
+    assert not in_large_blob(labels, stats, np.array([-3.0, 500.0]), 6000.0)  # off the image

@@ -64,6 +64,16 @@ def colour_split(
     return out
 
 
+def in_large_blob(labels: np.ndarray, stats: np.ndarray, uv: np.ndarray, min_area: float) -> bool:
+    """Whether pixel uv (2,) lies on a blob of ``min_area`` px or more (``components``' output)."""
+    u, v = np.round(uv).astype(int)
+    h, w = labels.shape
+    if not (0 <= u < w and 0 <= v < h):
+        return False
+    j = labels[v, u]  # 0: the background
+    return bool(j > 0 and stats[j, cv2.CC_STAT_AREA] >= min_area)
+
+
 def _chroma(bgr: np.ndarray, sel: np.ndarray) -> np.ndarray:
     """(N, 2) hue (unwrapped around red, x4) and saturation of the selected pixels.
 

@@ -33,7 +33,7 @@ from bimimic.tracking.blobs import (
     one_view_pairs,
     refine_stereo_depth,
 )
-from bimimic.tracking.clothes import colour_split
+from bimimic.tracking.clothes import colour_split, in_large_blob
 from bimimic.tracking.contour import (
     ViewGeometry,
     cone_contour_means,
@@ -786,11 +786,15 @@ class BodyTracker:
         """Head and hands in the masks split by colour, the colour with the most hands.
 
         None where no large blob was split or no colour gives a head-sized
-        head with a hand.  The blobs of what is found leave the static map.
+        head with a hand, and where the head was not part of a large blob in
+        both views: a face of its own was no person in skin-coloured clothes
+        (hands out of view at the start, a wooden table split by colour into
+        hand-sized pieces).  The blobs of what is found leave the static map.
         """
         split = colour_split(images, masks, _COLOUR_SPLIT_MIN_AREA)
         if split is None:
             return None
+        labels = [components(m)[1:3] for m in masks]
         # a colour's blobs end differently in the two views where the face meets the
         # hair or the collar (the face's centroids 22 px off the epipolar line on seed
         # 30 pouring_04); the depth is refined by the grey images' correlation anyway
@@ -804,6 +808,15 @@ class BodyTracker:
             if "head" not in cassign or len(cassign) < 2:
                 continue
             if not self._head_sized(cobs, cassign["head"]):
+                continue
+            h = cassign["head"]
+            inside = True
+            for (lab, stats), b, k in zip(
+                labels, (cbl, cbr), (cobs.left_index[h], cobs.right_index[h]), strict=True
+            ):
+                if k >= 0:
+                    inside &= in_large_blob(lab, stats, b.centroids[k], _COLOUR_SPLIT_MIN_AREA)
+            if not inside:
                 continue
             # the most hands; among equals the highest head (y is down), as at the first look
             score = len(cassign) - 0.1 * cobs.points[cassign["head"], 1]
