@@ -66,3 +66,14 @@ def test_a_face_of_its_own_is_not_in_a_large_blob() -> None:
     assert in_large_blob(labels, stats, np.array([160.0, 190.0]), 6000.0)
     assert not in_large_blob(labels, stats, np.array([5.0, 5.0]), 6000.0)  # the background
     assert not in_large_blob(labels, stats, np.array([-3.0, 500.0]), 6000.0)  # off the image
+
+
+def test_one_colour_is_not_split() -> None:
+    """A large blob of one colour (a wooden table, shaded) is left alone: no second colour."""
+    img = np.full((240, 320, 3), (60, 140, 60), np.uint8)
+    cv2.rectangle(img, (20, 60), (300, 220), (95, 115, 150), -1)
+    shade = np.linspace(1.1, 0.8, img.shape[0])[:, None, None]
+    img = np.clip(img * shade, 0, 255).astype(np.uint8)
+    mask = skin_mask(img)
+    assert find_blobs(mask).areas[0] > 6000
+    assert colour_split((img, img), (mask, mask), 6000.0) is None

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from scipy.cluster.vq import kmeans2
+from scipy.cluster.vq import ClusterError, kmeans2
 
 from bimimic.tracking.skin import components
 
@@ -27,15 +27,18 @@ def colour_split(
     min_area: float,
     iterations: int = 12,
     max_samples: int = 20000,
+    min_separation: float = 8.0,
 ) -> list[tuple[np.ndarray, np.ndarray]] | None:
-    """Both masks once per colour cluster of their large blobs (None: no large blob).
+    """Both masks once per colour cluster of their large blobs (None: nothing to split).
 
     Blobs of ``min_area`` px or more are clustered in two by their pixels'
     hue and saturation (scipy's k-means, started deterministically at the 10th and
     90th percentile along the colours' principal axis); in the mask of cluster c
     such a blob keeps only its pixels of colour c, opened by 3 x 3 so that
     a thin bridge of mixed colour does not join the pieces.  Smaller blobs
-    stay in every mask.
+    stay in every mask.  None where no blob is large, or where the two
+    colours lie closer than ``min_separation`` (in units of one saturation
+    level; a hue step is 4): one colour, shaded.
     """
     large, labs = [], []
     for img, mask in zip(images, masks, strict=True):
@@ -49,6 +52,8 @@ def colour_split(
         return None
     step = max(1, len(pixels) // max_samples)
     centres = _two_means(pixels[::step], iterations)
+    if centres is None or np.linalg.norm(centres[0] - centres[1]) < min_separation:
+        return None  # one colour: nothing to split
     kernel = np.ones((3, 3), np.uint8)
     out = []
     for c in range(2):
@@ -87,13 +92,19 @@ def _chroma(bgr: np.ndarray, sel: np.ndarray) -> np.ndarray:
     return np.stack([4.0 * hue, hsv[:, 1]], axis=1)
 
 
-def _two_means(x: np.ndarray, iterations: int) -> np.ndarray:
-    """(2, D) centres of scipy's k-means on x (N, D), started on the principal axis's 10/90 %."""
+def _two_means(x: np.ndarray, iterations: int) -> np.ndarray | None:
+    """(2, D) centres of scipy's k-means on x (N, D), started on the principal axis's 10/90 %.
+
+    None where a cluster empties (all pixels one colour).
+    """
     mean = x.mean(axis=0)
     _, _, vt = np.linalg.svd(x - mean, full_matrices=False)
     t = (x - mean) @ vt[0]
     start = np.stack([x[t <= np.percentile(t, 10)].mean(0), x[t >= np.percentile(t, 90)].mean(0)])
-    centres, _ = kmeans2(
-        x.astype(np.float64), start, iter=iterations, minit="matrix", missing="warn"
-    )
+    try:
+        centres, _ = kmeans2(
+            x.astype(np.float64), start, iter=iterations, minit="matrix", missing="raise"
+        )
+    except ClusterError:
+        return None
     return centres
