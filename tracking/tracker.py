@@ -61,7 +61,8 @@ from bimimic.tracking.smoothing import smooth_runs
 
 #: px: the smallest blob cut apart at initialisation (a head at 4 m is ~2000 px)
 _SPLIT_MIN_AREA = 1500.0
-#: a blob this large (px) may hold a person in skin-coloured clothes (a face at 1.2 m: ~6000)
+#: a blob this large (px of a 640 x 480 image, scaled with the image's area) may hold a
+#: person in skin-coloured clothes (a face at 1.2 m: ~6000)
 _COLOUR_SPLIT_MIN_AREA = 6000.0
 #: the distance-transform fractions tried at initialisation (a poster is wider than a head)
 _START_FRACTIONS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
@@ -789,7 +790,9 @@ class BodyTracker:
         (hands out of view at the start, a wooden table split by colour into
         hand-sized pieces).  The blobs of what is found leave the static map.
         """
-        split = colour_split(images, masks, _COLOUR_SPLIT_MIN_AREA)
+        h, w = masks[0].shape
+        min_area = _COLOUR_SPLIT_MIN_AREA * (w * h) / (640 * 480)
+        split = colour_split(images, masks, min_area)
         if split is None:
             return None
         labels = [components(m)[1:3] for m in masks]
@@ -813,7 +816,7 @@ class BodyTracker:
                 labels, (cbl, cbr), (cobs.left_index[h], cobs.right_index[h]), strict=True
             ):
                 if k >= 0:
-                    inside &= in_large_blob(lab, stats, b.centroids[k], _COLOUR_SPLIT_MIN_AREA)
+                    inside &= in_large_blob(lab, stats, b.centroids[k], min_area)
             if not inside:
                 continue
             # the most hands; among equals the highest head (y is down), as at the first look
