@@ -191,9 +191,7 @@ class IdentityTracker:
     def start(self, obs: StereoBlobs, assignment: dict[str, int]) -> None:
         """Start tracks from an initial assignment (entity -> point index)."""
         for name, k in assignment.items():
-            self.tracks[name] = _Track(
-                _make_kalman(self.dt, self.opts, obs.points[k]), float(obs.areas[k])
-            )
+            self.restart(name, obs.points[k], obs.areas[k])
 
     def restart(self, name: str, point: np.ndarray, area: float) -> None:
         """Start the entity's track again at a point (its old track is dropped)."""
@@ -353,6 +351,10 @@ class IdentityTracker:
         return out
 
 
+#: the metric radius (a disc of the blob's area) of a hand found with no history, / H
+HAND_RADIUS_H: tuple[float, float] = (0.008, 0.05)
+
+
 def initial_assignment(
     obs: StereoBlobs, body_height_m: float, max_elongation: float = 3.5
 ) -> dict[str, int]:
@@ -395,7 +397,8 @@ def hands_for_head(obs: StereoBlobs, head: int, H: float, max_elongation: float)
         best, best_area = -1, 0.0
         for k in range(len(obs)):
             p = obs.points[k]
-            if k in taken or not (0.008 * H <= obs.radius_m[k] <= 0.05 * H):
+            lo, hi = HAND_RADIUS_H
+            if k in taken or not (lo * H <= obs.radius_m[k] <= hi * H):
                 continue
             if obs.elongation[k] > max_elongation or p[2] > hp[2] + 0.25:
                 continue

@@ -54,15 +54,17 @@ def colour_split(
     centres = _two_means(pixels[::step], iterations)
     if centres is None or np.linalg.norm(centres[0] - centres[1]) < min_separation:
         return None  # one colour: nothing to split
+    colour = [
+        np.argmin(np.linalg.norm(lab[:, None, :] - centres[None], axis=2), axis=1) for lab in labs
+    ]
     kernel = np.ones((3, 3), np.uint8)
     out = []
     for c in range(2):
         pair = []
-        for mask, sel, lab in zip(masks, large, labs, strict=True):
+        for mask, sel, of in zip(masks, large, colour, strict=True):
             keep = mask.copy()
-            d = np.linalg.norm(lab[:, None, :] - centres[None], axis=2)
             piece = np.zeros(mask.shape, np.uint8)
-            piece[sel] = np.where(np.argmin(d, axis=1) == c, 255, 0).astype(np.uint8)
+            piece[sel] = np.where(of == c, 255, 0).astype(np.uint8)
             keep[sel] = 0
             pair.append(keep | cv2.morphologyEx(piece, cv2.MORPH_OPEN, kernel))
         out.append((pair[0], pair[1]))

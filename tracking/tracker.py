@@ -25,6 +25,7 @@ from bimimic.calibration.rig import StereoRig
 from bimimic.demonstration import ARMS
 from bimimic.tracking.blobs import (
     ENTITIES,
+    HAND_RADIUS_H,
     IdentityTracker,
     StereoBlobs,
     hands_for_head,
@@ -162,6 +163,16 @@ def body_to_track(state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass
+class _Stillness:
+    """An arm whose hand has not moved since the start (``identity.still_handover_s``)."""
+
+    start: np.ndarray  # the hand's point at the start
+    frames: int = 0  # frames seen within ``still_m`` of it
+    seen: int = 0  # frames running with a point to hand over to
+    candidate: np.ndarray | None = None  # that point, last frame
+
+
+@dataclass
 class _Timers:
     total: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
 
@@ -207,10 +218,8 @@ class BodyTracker:
         self.missing_hand = dict.fromkeys(ARMS, 0)
         self.missing_head = 0
         self._lost = 0  # frames in a row without any head or hand
-        #: per arm, while its hand has not moved since the start: [start point, frames,
-        #: frames running with a point to hand over to, that point]
-        #: (``identity.still_handover_s``)
-        self._still: dict[str, list | None] = dict.fromkeys(ARMS)
+        #: per arm, while its hand has not moved since the start
+        self._still: dict[str, _Stillness | None] = dict.fromkeys(ARMS)
         self._persist: list[np.ndarray | None] = [None, None]  # uint16 runs of skin frames
         self._static_skin: np.ndarray | None = None  # left image: skin that was background
         self._raw_left_mask: np.ndarray | None = None  # this frame's, static skin included
@@ -446,7 +455,7 @@ class BodyTracker:
         self.pf = ParticleFilter(parts, self.limits, self.rng)
         self.ids.start(obs, assignment)
         self._still = {
-            a: [obs.points[assignment[a]].copy(), 0, 0, None] if a in assignment else None
+            a: _Stillness(obs.points[assignment[a]].copy()) if a in assignment else None
             for a in ARMS
         }
         for arm in ARMS:
@@ -706,14 +715,10 @@ class BodyTracker:
                 looks.append((arm, box, (max(z - 0.2, 0.3), z + 0.2), (z + 0.25, 4.0), min_px))
                 continue
             shoulder = pred[f"{arm}_shoulder"][0]
-            disc = self._image_disc(self.views[0], shoulder, reach)
-            if disc is None:
+            box = self._disc_box(self.views[0], shoulder, reach)
+            if box is None:
                 continue
-            (u, v), r = disc
-            x0, y0 = max(int(u - r), 0), max(int(v - r), 0)
-            x1, y1 = min(int(u + r) + 1, w), min(int(v + r) + 1, h)
-            if x1 <= x0 or y1 <= y0:
-                continue
+            x0, y0, x1, y1 = box
             z = float(shoulder[2])
             # 15 % of a hand's box (length x width) at the shoulder's depth must be
             # seen nearer: the region of background skin often holds only part of
@@ -1064,19 +1069,18 @@ class BodyTracker:
                 continue
             if observed[arm] is None:
                 continue
-            if np.linalg.norm(observed[arm] - st[0]) > io.still_m:
+            if np.linalg.norm(observed[arm] - st.start) > io.still_m:
                 self._still[arm] = None  # it moved: a hand
                 continue
-            st[1] += 1
-            if st[1] < need or not len(obs):
+            st.frames += 1
+            if st.frames < need or not len(obs):
                 continue
-            R, o = body_to_track(self.prev_estimates[-1][None])
-            side_y = (obs.points - o[0]) @ R[0][:, 1]  # body-frame y of each point
             # hand-sized as at the start (blobs.hands_for_head), and no speck
             H = self.body.height_m
-            ok = (obs.radius_m >= max(0.008 * H, self._speck_m)) & (obs.radius_m <= 0.05 * H)
+            lo, hi = HAND_RADIUS_H
+            ok = (obs.radius_m >= max(lo * H, self._speck_m)) & (obs.radius_m <= hi * H)
             ok &= obs.elongation <= io.max_hand_elongation
-            ok &= side_y > -0.1 if arm == "left" else side_y < 0.1
+            ok &= self._own_side(obs.points, arm)
             if observed["head"] is not None:  # and on its side of the head, as at the start
                 sign = 1.0 if arm == "left" else -1.0
                 ok &= sign * (obs.points[:, 0] - observed["head"][0]) >= 0.0
@@ -1084,29 +1088,29 @@ class BodyTracker:
             ok &= (np.linalg.norm(obs.points - c, axis=1) <= rad) & (obs.points[:, 2] <= zmax)
             # apart in each view too: a second pairing of a taken hand's blob lies
             # 20 cm off in depth but on that hand in one image
+            uvs = [project_points(view, obs.points[:, None, :])[:, 0] for view in self.views]
             for p in observed.values():
                 if p is None:
                     continue
                 ok &= np.linalg.norm(obs.points - p, axis=1) >= io.acquire_apart_m
-                for view in self.views:
+                for view, uv in zip(self.views, uvs, strict=True):
                     disc = self._image_disc(view, p, io.acquire_apart_m)
                     if disc is not None:
-                        uv = project_points(view, obs.points[:, None, :])[:, 0]
                         ok &= ~(np.linalg.norm(uv - disc[0], axis=1) < disc[1])
             share = np.ones(len(obs))
             for k in np.flatnonzero(ok):
                 share[k] = self._static_share(obs.points[k], obs.radius_m[k])
             ok &= share < 0.25
-            if st[2] and st[3] is not None:  # the same thing as last frame's, not a flicker
-                ok &= np.linalg.norm(obs.points - st[3], axis=1) <= 0.1
+            if st.candidate is not None:  # the same thing as last frame's, not a flicker
+                ok &= np.linalg.norm(obs.points - st.candidate, axis=1) <= 0.1
             if not ok.any():
-                st[2], st[3] = 0, None
+                st.seen, st.candidate = 0, None
                 continue
             # the freshest skin (a moving hand), the largest among equals
             idx = np.flatnonzero(ok)
             k = int(idx[np.lexsort((-obs.areas[idx], np.round(share[idx], 1)))[0]])
-            st[2], st[3] = st[2] + 1, obs.points[k].copy()
-            if st[2] < io.handover_frames:
+            st.seen, st.candidate = st.seen + 1, obs.points[k].copy()
+            if st.seen < io.handover_frames:
                 continue
             self.ids.restart(arm, obs.points[k], obs.areas[k])
             observed[arm] = obs.points[k].copy()
@@ -1117,16 +1121,17 @@ class BodyTracker:
         """The share of static skin in the left image within half the radius of point X."""
         if self._static_skin is None:
             return 0.0
-        disc = self._image_disc(self.views[0], X, 0.5 * r_m)
-        if disc is None:
+        box = self._disc_box(self.views[0], X, 0.5 * r_m)
+        if box is None:
             return 0.0
-        (u, v), r = disc
-        h, w = self._static_skin.shape
-        x0, x1 = max(int(u - r), 0), min(int(u + r) + 1, w)
-        y0, y1 = max(int(v - r), 0), min(int(v + r) + 1, h)
-        if x1 <= x0 or y1 <= y0:
-            return 0.0
+        x0, y0, x1, y1 = box
         return float(self._static_skin[y0:y1, x0:x1].mean())
+
+    def _own_side(self, points: np.ndarray, arm: str) -> np.ndarray:
+        """(K,) whether points (K, 3) lie on the arm's side of the estimated body (10 cm slack)."""
+        R, o = body_to_track(self.prev_estimates[-1][None])
+        side_y = (points - o[0]) @ R[0][:, 1]  # body-frame y
+        return side_y > -0.1 if arm == "left" else side_y < 0.1
 
     def _hand_boxes(self, pred: dict[str, np.ndarray] | None) -> list[tuple | None]:
         """Per camera, the image box where the skin-region cue can be asked (None: all)."""
@@ -1153,6 +1158,19 @@ class BodyTracker:
             return None
         return uv, r_m * float(self.track_rig.left.K[0, 0]) / max(float(X[2]), 0.1)
 
+    def _disc_box(
+        self, view: ViewGeometry, X: np.ndarray, r_m: float
+    ) -> tuple[int, int, int, int] | None:
+        """The image box (x0, y0, x1, y1) round the ball's disc, clipped; None behind or outside."""
+        disc = self._image_disc(view, X, r_m)
+        if disc is None:
+            return None
+        (u, v), r = disc
+        w, h = view.camera.size
+        x0, x1 = max(int(u - r), 0), min(int(u + r) + 1, w)
+        y0, y1 = max(int(v - r), 0), min(int(v + r) + 1, h)
+        return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
+
     def _face_box(self, cam: int) -> tuple[int, int, int, int] | None:
         """Image box (x0, y0, x1, y1) around the estimated head and neck in one camera."""
         pts = self._prev_points
@@ -1173,15 +1191,10 @@ class BodyTracker:
         if pts is None:
             return
         p = self._persist[cam]
-        h, w = p.shape
         for name, r_m in (("head", 0.16), ("left_hand", 0.12), ("right_hand", 0.12)):
-            disc = self._image_disc(self.views[cam], pts[name][0], r_m)
-            if disc is None:
-                continue
-            uv, r = disc
-            x0, x1 = max(int(uv[0] - r), 0), min(int(uv[0] + r) + 1, w)
-            y0, y1 = max(int(uv[1] - r), 0), min(int(uv[1] + r) + 1, h)
-            if x1 > x0 and y1 > y0:
+            box = self._disc_box(self.views[cam], pts[name][0], r_m)
+            if box is not None:
+                x0, y0, x1, y1 = box
                 p[y0:y1, x0:x1] = 0.0
 
     def _release_blobs(
@@ -1300,19 +1313,13 @@ class BodyTracker:
             started_now = True
         else:
             acquire = {}
-            est = self.prev_estimates[-1]
-            if len(obs):
-                R, o = body_to_track(est[None])
-                side_y = (obs.points - o[0]) @ R[0][:, 1]  # body-frame y of each point
-            else:
-                side_y = np.zeros(0)
             for arm in ARMS:
                 if arm not in self.ids.tracks:
                     # a lost hand is looked for anywhere within reach (the allowed
                     # ball below), the nearest to where the model expects it first;
                     # a new track starts on its own side of the body and on a
                     # compact blob (not the edge of a skin-coloured poster)
-                    own_side = side_y > -0.1 if arm == "left" else side_y < 0.1
+                    own_side = self._own_side(obs.points, arm)
                     compact = obs.elongation <= self.opts.identity.max_hand_elongation
                     # the longer the arm went unseen, the less the model knows where it is
                     radius = min(self.opts.identity.acquire_m + 0.05 * self.missing_hand[arm], 1.2)
