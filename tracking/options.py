@@ -132,6 +132,14 @@ class IdentityOptions:
     #: and hands looked for in each colour: clothes in the skin range made the
     #: person one blob
     colour_split_at_start: bool = True
+    #: at initialisation, the torso is searched for by its outline (the gradient
+    #: cue on the torso, neck and head contours, ``tracking.torso_fit``) round
+    #: every head-sized-or-smaller pair; where another candidate's outline beats
+    #: the chosen head's by ``torso_fit_margin``, its torso is taken instead, and
+    #: the particles start at the fitted torso (a board beside the face, a hand
+    #: taken for the face)
+    torso_fit_at_start: bool = False
+    torso_fit_margin: float = 0.1
     #: the metric radius (a disc of the blob's area) of a face with neck, / H
     head_radius_h: tuple[float, float] = (0.045, 0.08)
     #: at initialisation, where the head found is not head-sized and no cut gives
@@ -218,6 +226,8 @@ class IdentityOptions:
             raise ValueError(f"still_m must be positive, got {self.still_m}")
         if not self.handover_frames >= 1:
             raise ValueError(f"handover_frames must be >= 1, got {self.handover_frames}")
+        if not 0 <= self.torso_fit_margin <= 1:
+            raise ValueError(f"torso_fit_margin must be in [0, 1], got {self.torso_fit_margin}")
         if not self.speck_near_m >= 0:
             raise ValueError(f"speck_near_m must be >= 0, got {self.speck_near_m}")
 

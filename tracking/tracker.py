@@ -59,6 +59,7 @@ from bimimic.tracking.region import hand_on_skin, region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
 from bimimic.tracking.skin import Blobs, components, find_blobs, person_skin, skin_mask
 from bimimic.tracking.smoothing import smooth_runs
+from bimimic.tracking.torso_fit import OutlineModel, blurred, fit_torso
 
 #: px: the smallest blob cut apart at initialisation (a head at 4 m is ~2000 px)
 _SPLIT_MIN_AREA = 1500.0
@@ -67,6 +68,15 @@ _SPLIT_MIN_AREA = 1500.0
 _COLOUR_SPLIT_MIN_AREA = 6000.0
 #: the distance-transform fractions tried at initialisation (a poster is wider than a head)
 _START_FRACTIONS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+#: the torso fit at the start: the gradient images blurred by this (px) for the
+#: coarse search; candidate heads this near one tried are not tried again; a
+#: fit this far from the chosen head's is another person-sized place; a pair
+#: this near the fitted head's blob is the head
+_FIT_BLUR_PX = 3.0
+_SAME_HEAD_M = 0.05
+_FIT_APART_M = 0.12
+_FIT_OFF_M = 0.06
+_FIT_NEAR_M = 0.08
 #: m: a piece this near a blob pair's point is that pair (a blob that was not cut)
 _SAME_POINT_M = 0.03
 
@@ -229,6 +239,8 @@ class BodyTracker:
         self._skin = self.opts.skin  # narrowed to the person's face colour once it is found
         self._prev_points: dict[str, np.ndarray] | None = None
         self._greys: tuple[np.ndarray, np.ndarray] | None = None  # this frame's, from cues()
+        #: the head's blob lay off the torso fitted at the start (merged with a board)
+        self._head_off = False
         self._setup_model()
 
     # ------------------------------------------------------------------ model
@@ -272,6 +284,22 @@ class BodyTracker:
             [0.0, 0.0, -self.opts.identity.head_blob_drop_h * body.height_m]
         )
         self.head_body = self._fk(self.q_neutral[None])["head"][0] + self.head_blob_offset
+        self.outline = self._outline_model()
+
+    def _outline_model(self) -> OutlineModel:
+        """The torso, neck and head of the body at yaw 0, as offsets from its origin."""
+        at = {n: BODY_TO_CAMERA @ p[0] for n, p in self._fk(self.q_neutral[None]).items()}
+        body = [lb for lb in self.body.limbs if not lb.name.startswith(ARMS)]
+        cones = [lb for lb in body if lb.start != lb.end]
+        spheres = [lb for lb in body if lb.start == lb.end]
+        return OutlineModel(
+            np.array([at[lb.start] for lb in cones]),
+            np.array([at[lb.end] for lb in cones]),
+            (np.array([lb.r_start for lb in cones]), np.array([lb.r_end for lb in cones])),
+            np.array([at[lb.start] for lb in spheres]),
+            np.array([lb.r_start for lb in spheres]),
+            self.opts.contour.samples_per_edge,
+        )
 
     def _fk(self, q: np.ndarray) -> dict[str, np.ndarray]:
         from bimimic.tracking.body.fk import forward_kinematics
@@ -442,12 +470,15 @@ class BodyTracker:
         pf.particles[idx] = S
 
     # ------------------------------------------------------------------ init
-    def _start(self, obs: StereoBlobs, assignment: dict[str, int]) -> None:
+    def _start(
+        self, obs: StereoBlobs, assignment: dict[str, int], origin: np.ndarray | None = None
+    ) -> None:
+        """Particles round the torso under the head (or at ``origin``), arms to the hands."""
         fo = self.opts.filter
         P = fo.particles
         head = obs.points[assignment["head"]]
         state0 = np.zeros(12)
-        state0[:3] = head - BODY_TO_CAMERA @ self.head_body
+        state0[:3] = head - BODY_TO_CAMERA @ self.head_body if origin is None else origin
         parts = np.tile(state0, (P, 1))
         parts[:, :3] += self.rng.standard_normal((P, 3)) * 0.02
         parts[:, 3] = self.rng.standard_normal(P) * 0.05
@@ -785,6 +816,63 @@ class BodyTracker:
             discs = tuple(inscribed_discs(m, _SPLIT_MIN_AREA) for m in masks)
             found = self._head_in(bl, br, masks, discs, io.disc_radius_h)
         return (obs, assignment, none) if found is None else (*found, frozenset({"head"}))
+
+    def _fit_start(self, bl, br, masks, grads, first, obs, assignment, from_cut):
+        """The start's head checked against the torso's outline (``torso_fit_at_start``).
+
+        Every pair of the first look that may be a head (0.02-0.12 H, as
+        :func:`initial_assignment` allows) is tried: the torso is fitted
+        round it (:func:`fit_torso`).  Where one candidate's outline beats the
+        chosen head's by ``torso_fit_margin`` and lies 12 cm or more away,
+        the head is the pair at that torso's head (within 8 cm), or a point
+        there with no blob (a face merged with a board is no pair of its
+        own), and the hands are those that fit it.  Otherwise the start
+        stands, and its torso is the fitted one only where the head's point
+        lies 6-12 cm off the fit's.  Returns the pairs, the assignment,
+        the entities found in cut masks and the torso's origin to start at
+        (None: from the head's point, as without the fit).
+        """
+        io = self.opts.identity
+        H = self.body.height_m
+        head_at = BODY_TO_CAMERA @ self.head_body  # the head blob from the origin, yaw 0
+        coarse = blurred(grads, _FIT_BLUR_PX)
+
+        def fit(p: np.ndarray):
+            return fit_torso(self.outline, self.views, grads, coarse, p - head_at)
+
+        head = obs.points[assignment["head"]]
+        chosen = fit(head)
+        best, tried = chosen, [head]
+        for pairs in (first, obs):
+            for p, r in zip(pairs.points, pairs.radius_m, strict=True):
+                if not 0.02 * H <= r <= 0.12 * H:
+                    continue
+                if min(np.linalg.norm(p - q) for q in tried) < _SAME_HEAD_M:
+                    continue
+                tried.append(p)
+                f = fit(p)
+                if f.score > best.score:
+                    best = f
+        if np.linalg.norm(best.origin - chosen.origin) <= _FIT_APART_M:
+            chosen = best  # the chosen head's torso, fitted better from a pair beside it
+        if best is chosen or best.score < chosen.score + io.torso_fit_margin:
+            # the head-blob's torso stands unless its blob is off the outline's
+            # (a face merged with a box beside it centres between the two)
+            # (a fit further off than a merged blob's centroid can be is no fit of this head)
+            off = _FIT_OFF_M < np.linalg.norm(chosen.origin + head_at - head) <= _FIT_APART_M
+            return obs, assignment, from_cut, chosen.origin if off else None
+        at = best.origin + head_at
+        whole = self._stereo(bl, br, self._greys, masks, None, self._depth_window(float(at[2])))
+        gap = np.linalg.norm(whole.points - at, axis=1) if len(whole) else np.zeros(0)
+        if len(gap) and gap.min() <= _FIT_NEAR_M:
+            k, cut = int(np.argmin(gap)), frozenset()
+        else:
+            f = float(self.track_rig.left.K[0, 0])
+            area = np.pi * (0.06 * H * f / at[2]) ** 2  # a head-sized disc, as seen
+            whole = whole.concat(self._layer_pieces([at], [area]))
+            k, cut = len(whole) - 1, frozenset({"head"})
+        found = hands_for_head(whole, k, H, io.max_hand_elongation)
+        return whole, found, cut, best.origin
 
     def _colour_look(self, masks, images) -> tuple[StereoBlobs, dict[str, int]] | None:
         """Head and hands in the masks split by colour, the colour with the most hands.
@@ -1278,11 +1366,21 @@ class BodyTracker:
         obs = self._stereo(bl, br, self._greys, masks, expected, window)
         started_now = False
         if self.pf is None:
+            first = obs
             obs, assignment, from_cut = self._initial_look(bl, br, masks, obs, (left, right))
             if "head" not in assignment:
                 self.timers.add("cues", t0)
                 return self._empty_result(index, t, (bl, br), obs, masks)
-            self._start(obs, assignment)
+            origin = None
+            if self.opts.identity.torso_fit_at_start:
+                obs, assignment, from_cut, origin = self._fit_start(
+                    bl, br, masks, grads, first, obs, assignment, from_cut
+                )
+            head_at = BODY_TO_CAMERA @ self.head_body
+            self._head_off = origin is not None and bool(
+                np.linalg.norm(origin + head_at - obs.points[assignment["head"]]) > _FIT_OFF_M
+            )
+            self._start(obs, assignment, origin)
             whole = {n: k for n, k in assignment.items() if n not in from_cut}
             person_masks = None
             if self.opts.skin.person:
@@ -1305,7 +1403,7 @@ class BodyTracker:
                 more = self._hands_in_person_skin(person_masks, obs, assignment, missing)
                 if more is not None:
                     obs, assignment = more
-                    self._start(obs, assignment)
+                    self._start(obs, assignment, origin)
             observed = {
                 n: obs.points[k].copy() if n in assignment else None
                 for n, k in [(n, assignment.get(n)) for n in ("head", "left", "right")]
@@ -1398,6 +1496,11 @@ class BodyTracker:
             if gate > 0 and anchored is not None and observed["head"] is not None:
                 if np.linalg.norm(observed["head"] - anchored) > gate:
                     observed["head"] = None  # a hand, the held object or a merge, not the head
+            if self._head_off and observed["head"] is not None:
+                if np.linalg.norm(observed["head"] - model_pred["head"]) > _FIT_OFF_M:
+                    observed["head"] = None  # its blob still holds the board beside the face
+                else:
+                    self._head_off = False
         lo = self.opts.likelihood
         regions = None
         region_views: dict[str, list[bool]] = {}

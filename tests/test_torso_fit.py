@@ -1,0 +1,97 @@
+"""The torso found by its outline (tracking.torso_fit): drawn bodies, and the tracker's start."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _tracker_data import make_recording
+
+from bimimic.calibration.rig import default_rig
+from bimimic.tracking.contour import render_limbs
+from bimimic.tracking.gradient import gradient_image
+from bimimic.tracking.options import TrackerOptions
+from bimimic.tracking.torso_fit import blurred, fit_torso, outline_scores
+from bimimic.tracking.tracker import BodyTracker, track_recording
+
+SHIRT, SKIN, BOARD = (40, 90, 40), (110, 120, 150), (120, 150, 190)
+
+
+def _drawn_body(origin: np.ndarray, seed: int) -> tuple[BodyTracker, list[np.ndarray]]:
+    """Both views of the model's torso, neck and head at ``origin`` (yaw 0) on a textured
+    background, with a skin-coloured board touching the face (the start's trap)."""
+    bt = BodyTracker(default_rig(), 1.75)
+    m = bt.outline
+    rng = np.random.default_rng(seed)
+    w, h = bt.views[0].camera.size
+    wall = np.full((h, w, 3), (150, 160, 170), np.float64) + rng.normal(0, 6, (h, w, 3))
+    for _ in range(4):  # posters and shelves: edges away from the person
+        x, y = int(rng.integers(0, w - 120)), int(rng.integers(0, h - 100))
+        wall[y : y + int(rng.integers(40, 100)), x : x + int(rng.integers(60, 120))] = rng.integers(
+            30, 230, 3
+        )
+    wall = np.clip(wall, 0, 255).astype(np.uint8)
+    grads = []
+    for view in bt.views:
+        img = wall.copy()
+        head = origin + m.sphere_centre[0]
+        board = head + np.array([0.15, 0.0, 0.05])
+        limbs = [(board, board + [0.0, 0.12, 0.0], 0.09, 0.09, BOARD)]
+        for a, b, ra, rb in zip(m.cone_start, m.cone_end, *m.cone_r, strict=True):
+            limbs.append((origin + a, origin + b, ra, rb, SHIRT))
+        limbs.append((head, head, float(m.sphere_r[0]), float(m.sphere_r[0]), SKIN))
+        grads.append(gradient_image(render_limbs(img, view, limbs)))
+    return bt, grads
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_outline_is_found_from_a_guess_25_cm_off(seed: int) -> None:
+    truth = np.array([-0.05, -0.15, 2.2])
+    bt, grads = _drawn_body(truth, seed)
+    at_truth = outline_scores(bt.outline, bt.views, grads, truth[None])[0]
+    off = truth + np.array([[0.03, 0, 0], [0, 0.03, 0], [0, 0, 0.08], [0.2, 0, 0]])
+    # the cue itself: the drawn outline scores highest where it was drawn
+    assert at_truth > outline_scores(bt.outline, bt.views, grads, off).max() + 0.1
+    guess = truth + np.array([0.2, -0.12, 0.15])
+    fit = fit_torso(bt.outline, bt.views, grads, blurred(grads, 3.0), guess)
+    assert np.linalg.norm(fit.origin - truth) < 0.03  # the cones' sides say little of height
+    assert fit.score >= at_truth - 0.02
+
+
+def _head_error(folder: Path, opts: TrackerOptions, frames: slice) -> float:
+    from bimimic.capture.recording import open_recording
+    from bimimic.motion_csv import read_joint_position_csv
+
+    rec = open_recording(folder)
+    out = track_recording(rec, opts, seed=0)
+    gt = read_joint_position_csv(folder / "ground_truth.csv")
+    e = np.linalg.norm(out.positions.points["head"] - gt.points["head"], axis=1)
+    return float(np.nanmean(e[frames]))
+
+
+@pytest.mark.parametrize(
+    ("task", "seed", "demo", "without"),
+    [
+        # a board touching the face: their blob is too large for a head, and the
+        # face cut from it is taken from the wrong part in each view, so a second
+        # board, head-sized, is the head (0.48 m off)
+        ("pouring", 14, 4, 0.4),
+        # the face merged with a board in both views: the head-sized pair left is
+        # the left hand (0.47 m off)
+        ("pick-and-place", 16, 3, 0.3),
+    ],
+)
+def test_a_wrong_head_at_the_start_gives_way_to_the_torsos_outline(
+    tmp_path: Path, task: str, seed: int, demo: int, without: float
+) -> None:
+    """Synthetic recordings as the benchmark renders them, where the start takes something
+    else for the head; the torso fitted round every candidate head finds the person."""
+    folder = make_recording(tmp_path / "r", task, seed, frames=15, demo_no=demo, benchmark=True)
+
+    def err(on: bool) -> float:
+        opts = TrackerOptions.from_dict({"identity": {"torso_fit_at_start": on}})
+        return _head_error(folder, opts, slice(5, 15))
+
+    assert err(False) > without  # the control: the start's trap is there
+    assert err(True) < 0.06
