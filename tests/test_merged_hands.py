@@ -79,7 +79,9 @@ def test_a_poster_touching_the_face_is_cut_off_the_head():
 def test_the_head_is_found_next_to_a_poster_touching_the_face(tmp_path):
     """A rendered recording whose first frame has a skin-coloured poster touching the
     face (synthetic seed 13, unscrewing no. 5): the merged blob is too large for a
-    head, so another blob was taken (45 cm off); cut apart, the head is found."""
+    head, so another blob was taken (45 cm off); cut apart, the head is found.  The torso's
+    outline (``torso_fit_at_start``, a default since) finds this head without the cut, so it
+    is off in both arms of the test, which is about the cut, and the defaults checked too."""
     from bimimic.capture.recording import open_recording
     from bimimic.datasets.synth import SynthOptions, make_demo, write_recording
     from bimimic.motion_csv import read_joint_position_csv
@@ -92,14 +94,20 @@ def test_the_head_is_found_next_to_a_poster_touching_the_face(tmp_path):
     rec = open_recording(folder)
     truth = read_joint_position_csv(folder / "ground_truth.csv").points["head"][0]
     err = {}
-    for cut in (True, False):
-        opts = TrackerOptions.from_dict({"identity": {"split_at_start": cut}})
+    arms = {
+        True: {"split_at_start": True, "torso_fit_at_start": False},
+        False: {"split_at_start": False, "torso_fit_at_start": False},
+        "defaults": {},
+    }
+    for name, identity in arms.items():
+        opts = TrackerOptions.from_dict({"identity": identity})
         tracker = BodyTracker(rec.rig, rec.meta["body_height_m"], opts, 0, rec.fps)
         _, t, left, right = next(iter(rec.frames(0, 1)))
         res = tracker.step(0, t, left, right)
-        err[cut] = np.linalg.norm(tracker.to_world(res.points_track["head"]) - truth)
+        err[name] = np.linalg.norm(tracker.to_world(res.points_track["head"]) - truth)
     assert err[False] > 0.2  # the scene does what it should: without the cut, a wrong head
     assert err[True] < 0.06
+    assert err["defaults"] < 0.06
 
 
 def test_the_face_is_the_inscribed_disc_of_a_blob_merged_with_a_box_behind_it():
@@ -151,12 +159,15 @@ def test_a_face_merged_with_a_box_in_one_view_is_cut_off(tmp_path):
     face is one blob with a skin-coloured box in the left view and with another object in
     the right, so the pair's centroids put the head 55 cm too near, within the head-size
     limits.  Its two blobs differ in area by 1.63x (a face's agree within 1.18 on the
-    tuning renders): cut apart, the head is found."""
+    tuning renders): cut apart, the head is found.  The torso's outline (a default since)
+    finds it too, so it is off in both arms, and the defaults are checked as well."""
     from _tracker_data import make_recording
 
     folder = make_recording(tmp_path / "p04", "pouring", 11, frames=1, demo_no=4, benchmark=True)
-    assert _first_head_error(folder, {"head_area_ratio": 0.0}) > 0.3  # the scene's trap
-    assert _first_head_error(folder, {"head_area_ratio": 1.5}) < 0.1
+    off = {"torso_fit_at_start": False}
+    assert _first_head_error(folder, {"head_area_ratio": 0.0, **off}) > 0.3  # the scene's trap
+    assert _first_head_error(folder, {"head_area_ratio": 1.5, **off}) < 0.1
+    assert _first_head_error(folder, {}) < 0.1
 
 
 def test_a_face_merged_with_a_box_behind_it_is_found_as_its_inscribed_disc(tmp_path):
@@ -248,6 +259,8 @@ def test_bad_new_options_are_clear_errors():
         ({"stereo": {"one_view_radius_h": [0.04, 0.02]}}, "one_view_radius_h must be two"),
         ({"stereo": {"one_view_min_growth": 0}}, "one_view_min_growth must be > 0"),
         ({"identity": {"colour_split_at_start": "on"}}, "colour_split_at_start must be bool"),
+        ({"identity": {"torso_fit_at_start": "on"}}, "torso_fit_at_start must be bool"),
+        ({"identity": {"torso_fit_margin": 1.5}}, r"torso_fit_margin must be in \[0, 1\]"),
         ({"identity": {"still_handover_s": -1.0}}, "still_handover_s must be >= 0"),
         ({"identity": {"still_m": 0.0}}, "still_m must be positive"),
         ({"identity": {"handover_frames": 0}}, "handover_frames must be >= 1"),

@@ -575,14 +575,21 @@ def test_a_hand_hidden_behind_a_bottle_does_not_stray_onto_the_neck(tmp_path: Pa
     left hand is behind the bottle in the left view.  With the skin-region term still
     asked there, the particles that strayed onto the neck won and the track took a piece
     of the neck (0.40-0.46 m off over frames 75-89 under tracker seeds 0-2); with no term
-    in the view that does not see the hand, it stays (0.02-0.03 m)."""
+    in the view that does not see the hand, it stays (0.02-0.03 m).  The torso fit at the
+    start (a default since) starts this recording's torso 3 cm elsewhere, and the control
+    then no longer strays: it is off in both arms of this test, which is about the term."""
     from bimimic.capture.recording import open_recording
 
     folder = make_recording(tmp_path / "p05", "pouring", 11, frames=90, demo_no=5, benchmark=True)
     rec = open_recording(folder)
 
     def late_error(skip: bool, seed: int) -> float:
-        opts = TrackerOptions.from_dict({"likelihood": {"region_skip_hidden": skip}})
+        opts = TrackerOptions.from_dict(
+            {
+                "likelihood": {"region_skip_hidden": skip},
+                "identity": {"torso_fit_at_start": False},
+            }
+        )
         return float(
             np.nanmean(_hand_errors(track_recording(rec, opts, seed=seed), folder)["left"][75:])
         )

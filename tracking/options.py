@@ -138,7 +138,7 @@ class IdentityOptions:
     #: the chosen head's by ``torso_fit_margin``, its torso is taken instead, and
     #: the particles start at the fitted torso (a board beside the face, a hand
     #: taken for the face)
-    torso_fit_at_start: bool = False
+    torso_fit_at_start: bool = True
     torso_fit_margin: float = 0.1
     #: the metric radius (a disc of the blob's area) of a face with neck, / H
     head_radius_h: tuple[float, float] = (0.045, 0.08)

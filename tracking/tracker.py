@@ -856,9 +856,9 @@ class BodyTracker:
         if np.linalg.norm(best.origin - chosen.origin) <= _FIT_APART_M:
             chosen = best  # the chosen head's torso, fitted better from a pair beside it
         if best is chosen or best.score < chosen.score + io.torso_fit_margin:
-            # the head-blob's torso stands unless its blob is off the outline's
-            # (a face merged with a box beside it centres between the two)
-            # (a fit further off than a merged blob's centroid can be is no fit of this head)
+            # the head blob's torso stands unless the blob is off the outline's head (a
+            # face merged with a box beside it centres between the two); a fit further
+            # off than a merged blob's centroid can be is no fit of this head at all
             off = _FIT_OFF_M < np.linalg.norm(chosen.origin + head_at - head) <= _FIT_APART_M
             return obs, assignment, from_cut, chosen.origin if off else None
         at = best.origin + head_at
