@@ -353,6 +353,8 @@ class IdentityTracker:
 
 #: the metric radius (a disc of the blob's area) of a hand found with no history, / H
 HAND_RADIUS_H: tuple[float, float] = (0.008, 0.05)
+#: the metric radii / H a point may have to be tried as the head with no history
+HEAD_CANDIDATE_RADIUS_H: tuple[float, float] = (0.02, 0.12)
 
 
 def initial_assignment(
@@ -372,7 +374,8 @@ def initial_assignment(
     Returns {} when no head is seen: the tracker then waits.
     """
     H = body_height_m
-    heads = np.flatnonzero((obs.radius_m >= 0.02 * H) & (obs.radius_m <= 0.12 * H))
+    lo, hi = HEAD_CANDIDATE_RADIUS_H
+    heads = np.flatnonzero((obs.radius_m >= lo * H) & (obs.radius_m <= hi * H))
     if len(heads) == 0:
         return {}
     best: tuple[float, dict[str, int]] | None = None

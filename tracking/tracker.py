@@ -26,6 +26,7 @@ from bimimic.demonstration import ARMS
 from bimimic.tracking.blobs import (
     ENTITIES,
     HAND_RADIUS_H,
+    HEAD_CANDIDATE_RADIUS_H,
     IdentityTracker,
     StereoBlobs,
     hands_for_head,
@@ -284,6 +285,8 @@ class BodyTracker:
             [0.0, 0.0, -self.opts.identity.head_blob_drop_h * body.height_m]
         )
         self.head_body = self._fk(self.q_neutral[None])["head"][0] + self.head_blob_offset
+        #: the head's blob from the body's origin at yaw 0, in the tracking frame
+        self.head_at = BODY_TO_CAMERA @ self.head_body
         self.outline = self._outline_model()
 
     def _outline_model(self) -> OutlineModel:
@@ -478,7 +481,7 @@ class BodyTracker:
         P = fo.particles
         head = obs.points[assignment["head"]]
         state0 = np.zeros(12)
-        state0[:3] = head - BODY_TO_CAMERA @ self.head_body if origin is None else origin
+        state0[:3] = head - self.head_at if origin is None else origin
         parts = np.tile(state0, (P, 1))
         parts[:, :3] += self.rng.standard_normal((P, 3)) * 0.02
         parts[:, 3] = self.rng.standard_normal(P) * 0.05
@@ -834,18 +837,18 @@ class BodyTracker:
         """
         io = self.opts.identity
         H = self.body.height_m
-        head_at = BODY_TO_CAMERA @ self.head_body  # the head blob from the origin, yaw 0
         coarse = blurred(grads, _FIT_BLUR_PX)
 
         def fit(p: np.ndarray):
-            return fit_torso(self.outline, self.views, grads, coarse, p - head_at)
+            return fit_torso(self.outline, self.views, grads, coarse, p - self.head_at)
 
         head = obs.points[assignment["head"]]
+        lo, hi = HEAD_CANDIDATE_RADIUS_H
         chosen = fit(head)
         best, tried = chosen, [head]
         for pairs in (first, obs):
             for p, r in zip(pairs.points, pairs.radius_m, strict=True):
-                if not 0.02 * H <= r <= 0.12 * H:
+                if not lo * H <= r <= hi * H:
                     continue
                 if min(np.linalg.norm(p - q) for q in tried) < _SAME_HEAD_M:
                     continue
@@ -859,9 +862,9 @@ class BodyTracker:
             # the head blob's torso stands unless the blob is off the outline's head (a
             # face merged with a box beside it centres between the two); a fit further
             # off than a merged blob's centroid can be is no fit of this head at all
-            off = _FIT_OFF_M < np.linalg.norm(chosen.origin + head_at - head) <= _FIT_APART_M
+            off = _FIT_OFF_M < np.linalg.norm(chosen.origin + self.head_at - head) <= _FIT_APART_M
             return obs, assignment, from_cut, chosen.origin if off else None
-        at = best.origin + head_at
+        at = best.origin + self.head_at
         whole = self._stereo(bl, br, self._greys, masks, None, self._depth_window(float(at[2])))
         gap = np.linalg.norm(whole.points - at, axis=1) if len(whole) else np.zeros(0)
         if len(gap) and gap.min() <= _FIT_NEAR_M:
@@ -1376,9 +1379,8 @@ class BodyTracker:
                 obs, assignment, from_cut, origin = self._fit_start(
                     bl, br, masks, grads, first, obs, assignment, from_cut
                 )
-            head_at = BODY_TO_CAMERA @ self.head_body
             self._head_off = origin is not None and bool(
-                np.linalg.norm(origin + head_at - obs.points[assignment["head"]]) > _FIT_OFF_M
+                np.linalg.norm(origin + self.head_at - obs.points[assignment["head"]]) > _FIT_OFF_M
             )
             self._start(obs, assignment, origin)
             whole = {n: k for n, k in assignment.items() if n not in from_cut}
