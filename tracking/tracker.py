@@ -78,6 +78,9 @@ _SAME_HEAD_M = 0.05
 _FIT_APART_M = 0.12
 _FIT_OFF_M = 0.06
 _FIT_NEAR_M = 0.08
+#: frames running a head point off its fitted torso at the start must stay within
+#: ``_FIT_OFF_M`` of the model's head before it is the head's c_i again
+_HEAD_BACK_FRAMES = 5
 #: m: a piece this near a blob pair's point is that pair (a blob that was not cut)
 _SAME_POINT_M = 0.03
 
@@ -242,6 +245,7 @@ class BodyTracker:
         self._greys: tuple[np.ndarray, np.ndarray] | None = None  # this frame's, from cues()
         #: the head's blob lay off the torso fitted at the start (merged with a board)
         self._head_off = False
+        self._head_back = 0
         self._setup_model()
 
     # ------------------------------------------------------------------ model
@@ -476,7 +480,12 @@ class BodyTracker:
     def _start(
         self, obs: StereoBlobs, assignment: dict[str, int], origin: np.ndarray | None = None
     ) -> None:
-        """Particles round the torso under the head (or at ``origin``), arms to the hands."""
+        """Particles round the torso under the head (or at ``origin``), arms to the hands.
+
+        A head point 6 cm or more off the head of the torso at ``origin``
+        (``_fit_start``) is no head point (``_head_off``) until the head's
+        point has stayed within 6 cm of where the model puts it for 5 frames.
+        """
         fo = self.opts.filter
         P = fo.particles
         head = obs.points[assignment["head"]]
@@ -488,6 +497,13 @@ class BodyTracker:
         parts[:, 4:] += self.rng.standard_normal((P, 8)) * 0.1
         self.pf = ParticleFilter(parts, self.limits, self.rng)
         self.ids.start(obs, assignment)
+        at = None if origin is None else origin + self.head_at
+        self._head_off = at is not None and bool(np.linalg.norm(at - head) > _FIT_OFF_M)
+        self._head_back = 0  # frames running with the head's point near the model's head
+        if self._head_off:
+            # the head's blob lies off its fitted torso (merged with a board): its
+            # track starts at the outline's head, so the gates look there
+            self.ids.restart("head", at, float(obs.areas[assignment["head"]]))
         self._still = {
             a: _Stillness(obs.points[assignment[a]].copy()) if a in assignment else None
             for a in ARMS
@@ -860,9 +876,14 @@ class BodyTracker:
             chosen = best  # the chosen head's torso, fitted better from a pair beside it
         if best is chosen or best.score < chosen.score + io.torso_fit_margin:
             # the head blob's torso stands unless the blob is off the outline's head (a
-            # face merged with a box beside it centres between the two); a fit further
-            # off than a merged blob's centroid can be is no fit of this head at all
-            off = _FIT_OFF_M < np.linalg.norm(chosen.origin + self.head_at - head) <= _FIT_APART_M
+            # face merged with a box beside it centres between the two, or with one in
+            # one view only: the pair's depth is off, not its ray); a fit further off
+            # than a merged blob's centroid can be, and off the ray, is no fit of this head
+            at = chosen.origin + self.head_at
+            gap = np.linalg.norm(at - head)
+            ray = head / np.linalg.norm(head)
+            on_ray = np.linalg.norm(at - ray * (at @ ray)) <= _FIT_OFF_M
+            off = gap > _FIT_OFF_M and (gap <= _FIT_APART_M or on_ray)
             return obs, assignment, from_cut, chosen.origin if off else None
         at = best.origin + self.head_at
         whole = self._stereo(bl, br, self._greys, masks, None, self._depth_window(float(at[2])))
@@ -1379,9 +1400,6 @@ class BodyTracker:
                 obs, assignment, from_cut, origin = self._fit_start(
                     bl, br, masks, grads, first, obs, assignment, from_cut
                 )
-            self._head_off = origin is not None and bool(
-                np.linalg.norm(origin + self.head_at - obs.points[assignment["head"]]) > _FIT_OFF_M
-            )
             self._start(obs, assignment, origin)
             whole = {n: k for n, k in assignment.items() if n not in from_cut}
             person_masks = None
@@ -1499,10 +1517,14 @@ class BodyTracker:
                 if np.linalg.norm(observed["head"] - anchored) > gate:
                     observed["head"] = None  # a hand, the held object or a merge, not the head
             if self._head_off and observed["head"] is not None:
-                if np.linalg.norm(observed["head"] - model_pred["head"]) > _FIT_OFF_M:
-                    observed["head"] = None  # its blob still holds the board beside the face
-                else:
+                # back only once the blob has stayed near the model's head for a while:
+                # the filtered point passes the model's head on its way to the merged blob
+                near = np.linalg.norm(observed["head"] - model_pred["head"]) <= _FIT_OFF_M
+                self._head_back = self._head_back + 1 if near else 0
+                if self._head_back >= _HEAD_BACK_FRAMES:
                     self._head_off = False
+                else:
+                    observed["head"] = None  # its blob still holds the board beside the face
         lo = self.opts.likelihood
         regions = None
         region_views: dict[str, list[bool]] = {}
