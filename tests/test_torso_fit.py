@@ -71,19 +71,23 @@ def _head_error(folder: Path, opts: TrackerOptions, frames: slice) -> float:
 
 
 @pytest.mark.parametrize(
-    ("task", "seed", "demo", "without"),
+    ("task", "seed", "demo", "without", "within"),
     [
         # a board touching the face: their blob is too large for a head, and the
         # face cut from it is taken from the wrong part in each view, so a second
         # board, head-sized, is the head (0.48 m off)
-        ("pouring", 14, 4, 0.4),
+        ("pouring", 14, 4, 0.4, 0.06),
         # the face merged with a board in both views: the head-sized pair left is
         # the left hand (0.47 m off)
-        ("pick-and-place", 16, 3, 0.3),
+        ("pick-and-place", 16, 3, 0.3, 0.06),
+        # the head's pair 33 cm too near (merged in one view): the fit lies on its
+        # ray, and the pair is no head point until it comes near the model's head
+        # (0.25-0.28 m off without the fit, 0.07-0.09 m with it over frames 5-14)
+        ("pouring", 18, 3, 0.2, 0.12),
     ],
 )
 def test_a_wrong_head_at_the_start_gives_way_to_the_torsos_outline(
-    tmp_path: Path, task: str, seed: int, demo: int, without: float
+    tmp_path: Path, task: str, seed: int, demo: int, without: float, within: float
 ) -> None:
     """Synthetic recordings as the benchmark renders them, where the start takes something
     else for the head; the torso fitted round every candidate head finds the person."""
@@ -94,4 +98,4 @@ def test_a_wrong_head_at_the_start_gives_way_to_the_torsos_outline(
         return _head_error(folder, opts, slice(5, 15))
 
     assert err(False) > without  # the control: the start's trap is there
-    assert err(True) < 0.06
+    assert err(True) < within
