@@ -135,9 +135,11 @@ class IdentityOptions:
     #: at initialisation, the torso is searched for by its outline (the gradient
     #: cue on the torso, neck and head contours, ``tracking.torso_fit``) round
     #: every head-sized-or-smaller pair; where another candidate's outline beats
-    #: the chosen head's by ``torso_fit_margin``, its torso is taken instead, and
-    #: the particles start at the fitted torso (a board beside the face, a hand
-    #: taken for the face)
+    #: the chosen head's by ``torso_fit_margin``, its torso is taken instead; a
+    #: head point 6-12 cm off its fitted torso's head (or further, on its ray)
+    #: starts the particles and the head's track at the fit and is no head point
+    #: until it stays near the model's head (a board beside the face, a hand
+    #: taken for the face, a head pair at a wrong depth)
     torso_fit_at_start: bool = True
     torso_fit_margin: float = 0.1
     #: the metric radius (a disc of the blob's area) of a face with neck, / H

@@ -847,7 +847,8 @@ class BodyTracker:
         there with no blob (a face merged with a board is no pair of its
         own), and the hands are those that fit it.  Otherwise the start
         stands, and its torso is the fitted one only where the head's point
-        lies 6-12 cm off the fit's.  Returns the pairs, the assignment,
+        lies 6-12 cm off the fit's head, or further along its ray (the pair's
+        depth is off).  Returns the pairs, the assignment,
         the entities found in cut masks and the torso's origin to start at
         (None: from the head's point, as without the fit).
         """
