@@ -355,6 +355,31 @@ def mean_over_views(
     return total / len(views)
 
 
+def limb_contour_means(
+    views: list[ViewGeometry],
+    images: list[np.ndarray],
+    cone_start: np.ndarray,
+    cone_end: np.ndarray,
+    cone_r: tuple[np.ndarray, np.ndarray],
+    sphere_centre: np.ndarray,
+    sphere_r: np.ndarray,
+    samples: int,
+) -> np.ndarray:
+    """(P, C+S) each cone's then each sphere's contour mean, averaged over the cameras.
+
+    ``cone_start``/``cone_end`` (P, C, 3) with radii ``cone_r`` ((C,), (C,)),
+    ``sphere_centre`` (P, S, 3) with radii ``sphere_r`` (S,); ``samples`` per
+    silhouette line of a cone, twice that round a sphere.
+    """
+    cones = mean_over_views(
+        cone_contour_means, views, images, cone_start, cone_end, *cone_r, samples
+    )
+    spheres = mean_over_views(
+        sphere_contour_means, views, images, sphere_centre, sphere_r, 2 * samples
+    )
+    return np.concatenate([cones, spheres], axis=1)
+
+
 def render_limbs(
     image: np.ndarray,
     view: ViewGeometry,

@@ -23,12 +23,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from bimimic.tracking.contour import (
-    ViewGeometry,
-    cone_contour_means,
-    mean_over_views,
-    sphere_contour_means,
-)
+from bimimic.tracking.contour import ViewGeometry, limb_contour_means
 
 
 @dataclass(frozen=True)
@@ -56,24 +51,16 @@ def outline_scores(
 ) -> np.ndarray:
     """(P,) mean gradient on the torso, neck and head contours with the body at ``origins`` (P, 3)."""
     o = origins[:, None, :]
-    cones = mean_over_views(
-        cone_contour_means,
+    return limb_contour_means(
         views,
         images,
         o + model.cone_start,
         o + model.cone_end,
-        *model.cone_r,
-        model.samples,
-    )
-    spheres = mean_over_views(
-        sphere_contour_means,
-        views,
-        images,
+        model.cone_r,
         o + model.sphere_centre,
         model.sphere_r,
-        2 * model.samples,
-    )
-    return np.concatenate([cones, spheres], axis=1).mean(axis=1)
+        model.samples,
+    ).mean(axis=1)
 
 
 def _grid(half_xy: float, step_xy: float, half_z: float, step_z: float) -> np.ndarray:

@@ -38,11 +38,9 @@ from bimimic.tracking.blobs import (
 from bimimic.tracking.clothes import colour_split, in_large_blob
 from bimimic.tracking.contour import (
     ViewGeometry,
-    cone_contour_means,
     contour_uv,
-    mean_over_views,
+    limb_contour_means,
     project_points,
-    sphere_contour_means,
 )
 from bimimic.tracking.depth_layers import nearer_layer
 from bimimic.tracking.fusion import arm_from_hand, reference_swivel
@@ -288,14 +286,15 @@ class BodyTracker:
         self.head_blob_offset = np.array(
             [0.0, 0.0, -self.opts.identity.head_blob_drop_h * body.height_m]
         )
-        self.head_body = self._fk(self.q_neutral[None])["head"][0] + self.head_blob_offset
+        neutral = self._fk(self.q_neutral[None])
+        self.head_body = neutral["head"][0] + self.head_blob_offset
         #: the head's blob from the body's origin at yaw 0, in the tracking frame
         self.head_at = BODY_TO_CAMERA @ self.head_body
-        self.outline = self._outline_model()
+        self.outline = self._outline_model(neutral)
 
-    def _outline_model(self) -> OutlineModel:
-        """The torso, neck and head of the body at yaw 0, as offsets from its origin."""
-        at = {n: BODY_TO_CAMERA @ p[0] for n, p in self._fk(self.q_neutral[None]).items()}
+    def _outline_model(self, neutral: dict[str, np.ndarray]) -> OutlineModel:
+        """The torso, neck and head at yaw 0 (``neutral``: FK points), as offsets from the origin."""
+        at = {n: BODY_TO_CAMERA @ p[0] for n, p in neutral.items()}
         body = [lb for lb in self.body.limbs if not lb.name.startswith(ARMS)]
         cones = [lb for lb in body if lb.start != lb.end]
         spheres = [lb for lb in body if lb.start == lb.end]
@@ -344,17 +343,19 @@ class BodyTracker:
         self, pts: dict[str, np.ndarray], gradients: list[np.ndarray]
     ) -> np.ndarray:
         """(P, L) mean gradient on each limb's projected contour, averaged over the cameras."""
-        S = self.opts.contour.samples_per_edge
         start = np.stack([pts[lb.start] for lb in self.cones], axis=1)
         end = np.stack([pts[lb.end] for lb in self.cones], axis=1)
         centres = np.stack([pts[lb.start] for lb in self.spheres], axis=1)
-        cones = mean_over_views(
-            cone_contour_means, self.views, gradients, start, end, *self.cone_r, S
+        return limb_contour_means(
+            self.views,
+            gradients,
+            start,
+            end,
+            self.cone_r,
+            centres,
+            self.sphere_r,
+            self.opts.contour.samples_per_edge,
         )
-        spheres = mean_over_views(
-            sphere_contour_means, self.views, gradients, centres, self.sphere_r, 2 * S
-        )
-        return np.concatenate([cones, spheres], axis=1)
 
     def _likelihood(
         self,
@@ -928,17 +929,17 @@ class BodyTracker:
                 continue
             if not self._head_sized(cobs, cassign["head"]):
                 continue
-            h = cassign["head"]
+            head = cassign["head"]
             inside = True
             for (lab, stats), b, k in zip(
-                labels, (cbl, cbr), (cobs.left_index[h], cobs.right_index[h]), strict=True
+                labels, (cbl, cbr), (cobs.left_index[head], cobs.right_index[head]), strict=True
             ):
                 if k >= 0:
                     inside &= in_large_blob(lab, stats, b.centroids[k], min_area)
             if not inside:
                 continue
             # the most hands; among equals the highest head (y is down), as at the first look
-            score = len(cassign) - 0.1 * cobs.points[cassign["head"], 1]
+            score = len(cassign) - 0.1 * cobs.points[head, 1]
             if best is None or score > best[0]:
                 best = (score, (cbl, cbr), cobs, cassign)
         if best is None:
@@ -1173,6 +1174,10 @@ class BodyTracker:
         """
         io = self.opts.identity
         need = int(round(io.still_handover_s / self.dt))
+        # hand-sized as at the start (blobs.hands_for_head), and no speck
+        H = self.body.height_m
+        lo, hi = HAND_RADIUS_H
+        r_min, r_max = max(lo * H, self._speck_m), hi * H
         for arm in ARMS:
             st = self._still[arm]
             if st is None:
@@ -1188,10 +1193,7 @@ class BodyTracker:
             st.frames += 1
             if st.frames < need or not len(obs):
                 continue
-            # hand-sized as at the start (blobs.hands_for_head), and no speck
-            H = self.body.height_m
-            lo, hi = HAND_RADIUS_H
-            ok = (obs.radius_m >= max(lo * H, self._speck_m)) & (obs.radius_m <= hi * H)
+            ok = (obs.radius_m >= r_min) & (obs.radius_m <= r_max)
             ok &= obs.elongation <= io.max_hand_elongation
             ok &= self._own_side(obs.points, arm)
             if observed["head"] is not None:  # and on its side of the head, as at the start
@@ -1245,6 +1247,30 @@ class BodyTracker:
         R, o = body_to_track(self.prev_estimates[-1][None])
         side_y = (points - o[0]) @ R[0][:, 1]  # body-frame y
         return side_y > -0.1 if arm == "left" else side_y < 0.1
+
+    def _gated_head(self, head: np.ndarray | None, predicted: np.ndarray) -> np.ndarray | None:
+        """The head's point, or None where it is not the head.
+
+        Dropped beyond ``head_anchor_gate_m`` of where the anchored torso puts
+        the head blob (a hand, the held object or a merge), and, after a start
+        whose head blob lay off the fitted torso (``_head_off``), until it has
+        stayed within ``_FIT_OFF_M`` of the model's head for
+        ``_HEAD_BACK_FRAMES`` frames: the filtered point passes the model's
+        head on its way to the merged blob.
+        """
+        if head is None:
+            return None
+        gate = self.opts.filter.head_anchor_gate_m
+        anchored = self._anchored_head()
+        if gate > 0 and anchored is not None and np.linalg.norm(head - anchored) > gate:
+            return None
+        if self._head_off:
+            near = np.linalg.norm(head - predicted) <= _FIT_OFF_M
+            self._head_back = self._head_back + 1 if near else 0
+            if self._head_back < _HEAD_BACK_FRAMES:
+                return None  # its blob still holds the board beside the face
+            self._head_off = False
+        return head
 
     def _hand_boxes(self, pred: dict[str, np.ndarray] | None) -> list[tuple | None]:
         """Per camera, the image box where the skin-region cue can be asked (None: all)."""
@@ -1512,20 +1538,7 @@ class BodyTracker:
             )
             if io.still_handover_s > 0:
                 self._still_handover(obs, observed, allowed)
-            gate = self.opts.filter.head_anchor_gate_m
-            anchored = self._anchored_head()
-            if gate > 0 and anchored is not None and observed["head"] is not None:
-                if np.linalg.norm(observed["head"] - anchored) > gate:
-                    observed["head"] = None  # a hand, the held object or a merge, not the head
-            if self._head_off and observed["head"] is not None:
-                # back only once the blob has stayed near the model's head for a while:
-                # the filtered point passes the model's head on its way to the merged blob
-                near = np.linalg.norm(observed["head"] - model_pred["head"]) <= _FIT_OFF_M
-                self._head_back = self._head_back + 1 if near else 0
-                if self._head_back >= _HEAD_BACK_FRAMES:
-                    self._head_off = False
-                else:
-                    observed["head"] = None  # its blob still holds the board beside the face
+            observed["head"] = self._gated_head(observed["head"], model_pred["head"])
         lo = self.opts.likelihood
         regions = None
         region_views: dict[str, list[bool]] = {}
