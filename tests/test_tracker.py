@@ -621,6 +621,70 @@ def test_a_hand_taken_from_a_board_at_the_start_is_handed_over_once_it_moves(
     assert max(late_error(1.0, s) for s in (0, 1)) < 0.1
 
 
+def test_a_hand_track_come_to_rest_on_a_board_is_handed_over_to_the_moving_hand(
+    tmp_path: Path,
+) -> None:
+    """Synthetic seed 13, pouring no. 2 (as the benchmark renders it): the right hand's blob
+    at the start is one with a striped, skin-coloured board between arm and torso, and
+    its point (0.22 m off, at the board's depth) drifts onto the board within 12 frames
+    and stays there: the board, released with the hand's blob, is kept as the person's
+    skin near the estimate.  The track moved, so the stillness since the start never
+    counts (0.5-0.6 m off over frames 48-59).  A track that came to rest, on skin that has
+    been skin since the first frame, is handed over like one that never moved."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(tmp_path / "p02", "pouring", 13, frames=60, demo_no=2, benchmark=True)
+    rec = open_recording(folder)
+
+    def late_error(again_s: float, seed: int) -> float:
+        opts = TrackerOptions.from_dict({"identity": {"still_again_s": again_s}})
+        e = _hand_errors(track_recording(rec, opts, seed=seed), folder)
+        return float(np.nanmean(e["right"][48:]))
+
+    assert late_error(0.0, 0) > 0.3  # the control: the board all along
+    assert max(late_error(1.0, s) for s in (0, 1)) < 0.06
+    assert TrackerOptions().identity.still_again_s == 1.0
+
+
+def test_a_hand_at_rest_in_front_of_a_board_keeps_its_track(tmp_path: Path) -> None:
+    """Synthetic seed 32, pouring no. 1 (as the benchmark renders it): the left hand rests
+    from frame ~22 in front of a skin-coloured board that has been skin since the first
+    frame, 4 cm from its point, while a free piece of skin shows up behind the torso.
+    Handed over to it, the hand was 0.21-0.35 m off from frame 53 on; the point a track
+    come to rest is handed over to must lie 15 cm or more in front of it (body frame:
+    skin-coloured background is behind the person), so it keeps its track."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(tmp_path / "p01", "pouring", 32, frames=60, demo_no=1, benchmark=True)
+    rec = open_recording(folder)
+    e = _hand_errors(track_recording(rec, TrackerOptions(), seed=0), folder)
+    assert float(np.nanmean(e["left"][54:])) < 0.1
+
+
+def test_skin_since_the_first_frame_is_what_stayed_skin_in_every_frame(rec_folder: Path) -> None:
+    """The left image's map of skin since the first frame: the first frame's skin, less
+    every pixel that was not skin in a later frame; a frame with no skin at all (a
+    dropout) changes nothing."""
+    from bimimic.capture.recording import open_recording
+    from bimimic.tracking.tracker import BodyTracker
+
+    rec = open_recording(rec_folder)
+    w, h = rec.rig.left.size
+    tr = BodyTracker(rec.rig, rec.meta["body_height_m"], TrackerOptions(), 0, rec.fps)
+    wall = np.full((h, w, 3), 60, np.uint8)
+    skin = (110, 130, 180)  # BGR, inside IVT's skin range
+    first, later = wall.copy(), wall.copy()
+    first[100:160, 100:200] = skin
+    later[100:160, 150:260] = skin
+    for img in (first, wall, later):
+        tr.cues(img, img)
+    kept = tr._skin_since_first
+    assert kept[130, 170] and kept[110, 190]  # skin in both frames with skin
+    assert not kept[130, 120]  # skin first, then not
+    assert not kept[130, 240]  # skin only later
+    assert kept.sum() < 60 * 50
+
+
 def test_hands_inside_a_blob_of_clothes_at_the_start_are_found_in_the_persons_colours(
     tmp_path: Path,
 ) -> None:

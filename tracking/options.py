@@ -123,6 +123,13 @@ class IdentityOptions:
     #: moves (0 = off; a board piece's point wanders 3-4 cm as the arm cuts it)
     still_handover_s: float = 1.0
     still_m: float = 0.08
+    #: ... and a track that moved and then stayed within ``still_m`` for this
+    #: long (s), on skin that has been skin since the first frame, to a point
+    #: 15 cm or more in front of it (body frame): the start's point drifted from
+    #: a merged blob's centre onto the skin-coloured board behind the hand,
+    #: which the track then keeps as the person's skin (0 = off: only the
+    #: stillness since the start counts)
+    still_again_s: float = 1.0
     handover_frames: int = 3
     #: the blobs picked at initialisation leave the static map only where they
     #: have the person's own colours (not the piece of a box a hand merged with)
@@ -224,6 +231,8 @@ class IdentityOptions:
             raise ValueError(
                 f"still_handover_s must be >= 0 (0 = off), got {self.still_handover_s}"
             )
+        if not self.still_again_s >= 0:
+            raise ValueError(f"still_again_s must be >= 0 (0 = off), got {self.still_again_s}")
         if not self.still_m > 0:
             raise ValueError(f"still_m must be positive, got {self.still_m}")
         if not self.handover_frames >= 1:

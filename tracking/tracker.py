@@ -81,6 +81,8 @@ _FIT_NEAR_M = 0.08
 _HEAD_BACK_FRAMES = 5
 #: m: a piece this near a blob pair's point is that pair (a blob that was not cut)
 _SAME_POINT_M = 0.03
+#: how far in front of a track come to rest (body frame) the point it is handed over to lies
+_AGAIN_FORWARD_M = 0.15
 
 #: Estimated joints per arm (theta3..theta6), as named in the Demonstration.
 ARM_STATE_JOINTS: tuple[str, ...] = (
@@ -176,10 +178,12 @@ def body_to_track(state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class _Stillness:
-    """An arm whose hand has not moved since the start (``identity.still_handover_s``)."""
+    """An arm whose hand has not moved since the start (``identity.still_handover_s``) or
+    since it came to rest (``still_again_s``)."""
 
-    start: np.ndarray  # the hand's point at the start
+    start: np.ndarray  # the hand's point at the start (or where it came to rest)
     frames: int = 0  # frames seen within ``still_m`` of it
+    again: bool = False  # a stillness after the hand moved (``still_again_s``)
     seen: int = 0  # frames running with a point to hand over to
     candidate: np.ndarray | None = None  # that point, last frame
 
@@ -235,6 +239,8 @@ class BodyTracker:
         self._persist: list[np.ndarray | None] = [None, None]  # uint16 runs of skin frames
         self._static_skin: np.ndarray | None = None  # left image: skin that was background
         self._raw_left_mask: np.ndarray | None = None  # this frame's, static skin included
+        #: left image: skin in every frame since the first (one with no skin skipped)
+        self._skin_since_first: np.ndarray | None = None
         self.prev_ess = 1.0
         self._anchor: np.ndarray | None = None  # (4,) smoothed torso x, y, z, yaw
         self._anchor_n = 0  # estimates averaged into the anchor
@@ -529,6 +535,10 @@ class BodyTracker:
             mask = skin_mask(img, o.skin, person, self._face_box(k) if person else None)
             if k == 0:
                 self._raw_left_mask = mask
+                if self._skin_since_first is None:
+                    self._skin_since_first = mask > 0
+                elif mask.any():
+                    self._skin_since_first &= mask > 0
             mask = self._remove_static_skin(k, mask)
             blobs.append(find_blobs(mask, o.skin))
             masks.append(mask)
@@ -1171,28 +1181,46 @@ class BodyTracker:
         it is a blob on fresh pixels: a free, compact, hand-sized point on the
         arm's side within reach, off the static skin and 12 cm or more from the
         points taken.  Seen ``handover_frames`` frames running, it gets the track.
+
+        With ``still_again_s``, a track that moved and came to rest again is
+        handed over too (the start's point of a hand merged with a board
+        drifts onto the board), but only where half or more of the skin at
+        its point has been skin since the first frame (a hand come to rest
+        is on pixels it moved onto) and to a point 15 cm or more in front of
+        it in the body frame (skin-coloured background is behind the person).
         """
         io = self.opts.identity
-        need = int(round(io.still_handover_s / self.dt))
+        again = io.still_again_s > 0
         # hand-sized as at the start (blobs.hands_for_head), and no speck
         H = self.body.height_m
         lo, hi = HAND_RADIUS_H
         r_min, r_max = max(lo * H, self._speck_m), hi * H
         for arm in ARMS:
             st = self._still[arm]
-            if st is None:
-                continue
             if arm not in self.ids.tracks:
                 self._still[arm] = None
                 continue
             if observed[arm] is None:
                 continue
+            if st is None:
+                if not again:
+                    continue
+                st = self._still[arm] = _Stillness(observed[arm].copy(), again=True)
             if np.linalg.norm(observed[arm] - st.start) > io.still_m:
-                self._still[arm] = None  # it moved: a hand
+                # it moved: a hand (or, with still_again_s, a point that may come to rest)
+                self._still[arm] = _Stillness(observed[arm].copy(), again=True) if again else None
                 continue
             st.frames += 1
+            need = int(round((io.still_again_s if st.again else io.still_handover_s) / self.dt))
             if st.frames < need or not len(obs):
                 continue
+            if st.again:
+                # a hand come to rest is on pixels it moved onto; a board has
+                # been skin since the first frame
+                skin = self._share(self._raw_left_mask > 0, st.start, self.hand_radius)
+                old = self._share(self._skin_since_first, st.start, self.hand_radius)
+                if old < 0.5 * skin or skin == 0.0:
+                    continue
             ok = (obs.radius_m >= r_min) & (obs.radius_m <= r_max)
             ok &= obs.elongation <= io.max_hand_elongation
             ok &= self._own_side(obs.points, arm)
@@ -1212,6 +1240,12 @@ class BodyTracker:
                     disc = self._image_disc(view, p, io.acquire_apart_m)
                     if disc is not None:
                         ok &= ~(np.linalg.norm(uv - disc[0], axis=1) < disc[1])
+            if st.again:
+                # skin-coloured background lies behind the person: the real hand
+                # of a track come to rest on it is in front of it
+                R, o = body_to_track(self.prev_estimates[-1][None])
+                forward = (obs.points - o[0]) @ R[0][:, 0] - (st.start - o[0]) @ R[0][:, 0]
+                ok &= forward >= _AGAIN_FORWARD_M
             share = np.ones(len(obs))
             for k in np.flatnonzero(ok):
                 share[k] = self._static_share(obs.points[k], obs.radius_m[k])
@@ -1234,13 +1268,17 @@ class BodyTracker:
 
     def _static_share(self, X: np.ndarray, r_m: float) -> float:
         """The share of static skin in the left image within half the radius of point X."""
-        if self._static_skin is None:
+        return self._share(self._static_skin, X, 0.5 * r_m)
+
+    def _share(self, left_map: np.ndarray | None, X: np.ndarray, r_m: float) -> float:
+        """The share of True in a left-image map within radius r_m (m) of point X (0: none)."""
+        if left_map is None:
             return 0.0
-        box = self._disc_box(self.views[0], X, 0.5 * r_m)
+        box = self._disc_box(self.views[0], X, r_m)
         if box is None:
             return 0.0
         x0, y0, x1, y1 = box
-        return float(self._static_skin[y0:y1, x0:x1].mean())
+        return float(left_map[y0:y1, x0:x1].mean())
 
     def _own_side(self, points: np.ndarray, arm: str) -> np.ndarray:
         """(K,) whether points (K, 3) lie on the arm's side of the estimated body (10 cm slack)."""
