@@ -61,6 +61,12 @@ def _hand_errors(out, folder: Path) -> dict[str, np.ndarray]:
     }
 
 
+def _late_error(rec, folder: Path, options: dict, seed: int, start: int = 45) -> float:
+    """The right hand's mean error (m) from frame ``start`` on, tracked under ``options``."""
+    e = _hand_errors(track_recording(rec, TrackerOptions.from_dict(options), seed=seed), folder)
+    return float(np.nanmean(e["right"][start:]))
+
+
 def test_tracks_short_recording(tracked, rec_folder: Path) -> None:
     e = _hand_errors(tracked, rec_folder)
     both = np.concatenate([e["left"], e["right"]])
@@ -613,9 +619,7 @@ def test_a_hand_taken_from_a_board_at_the_start_is_handed_over_once_it_moves(
     rec = open_recording(folder)
 
     def late_error(handover_s: float, seed: int) -> float:
-        opts = TrackerOptions.from_dict({"identity": {"still_handover_s": handover_s}})
-        e = _hand_errors(track_recording(rec, opts, seed=seed), folder)
-        return float(np.nanmean(e["right"][45:]))
+        return _late_error(rec, folder, {"identity": {"still_handover_s": handover_s}}, seed)
 
     assert late_error(0.0, 0) > 0.3  # the control: the board's piece all along
     assert max(late_error(1.0, s) for s in (0, 1)) < 0.1
@@ -637,9 +641,7 @@ def test_a_hand_track_come_to_rest_on_a_board_is_handed_over_to_the_moving_hand(
     rec = open_recording(folder)
 
     def late_error(again_s: float, seed: int) -> float:
-        opts = TrackerOptions.from_dict({"identity": {"still_again_s": again_s}})
-        e = _hand_errors(track_recording(rec, opts, seed=seed), folder)
-        return float(np.nanmean(e["right"][48:]))
+        return _late_error(rec, folder, {"identity": {"still_again_s": again_s}}, seed, 48)
 
     assert late_error(0.0, 0) > 0.3  # the control: the board all along
     assert max(late_error(1.0, s) for s in (0, 1)) < 0.06
