@@ -1243,9 +1243,8 @@ class BodyTracker:
             if st.again:
                 # skin-coloured background lies behind the person: the real hand
                 # of a track come to rest on it is in front of it
-                R, o = body_to_track(self.prev_estimates[-1][None])
-                forward = (obs.points - o[0]) @ R[0][:, 0] - (st.start - o[0]) @ R[0][:, 0]
-                ok &= forward >= _AGAIN_FORWARD_M
+                R, _ = body_to_track(self.prev_estimates[-1][None])
+                ok &= (obs.points - st.start) @ R[0][:, 0] >= _AGAIN_FORWARD_M
             share = np.ones(len(obs))
             for k in np.flatnonzero(ok):
                 share[k] = self._static_share(obs.points[k], obs.radius_m[k])
