@@ -535,16 +535,24 @@ class BodyTracker:
             mask = skin_mask(img, o.skin, person, self._face_box(k) if person else None)
             if k == 0:
                 self._raw_left_mask = mask
-                if self._skin_since_first is None:
-                    self._skin_since_first = mask > 0
-                elif mask.any():
-                    self._skin_since_first &= mask > 0
+                if o.identity.still_again_s > 0:  # read only by that hand-over
+                    self._update_skin_since_first(mask)
             mask = self._remove_static_skin(k, mask)
             blobs.append(find_blobs(mask, o.skin))
             masks.append(mask)
         self._greys = tuple(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY) for img in (left, right))
         grads = [gradient_image(grey, o.gradient) for grey in self._greys]
         return tuple(blobs), tuple(masks), grads
+
+    def _update_skin_since_first(self, mask: np.ndarray) -> None:
+        """The left image's skin since the first frame, less this frame's non-skin.
+
+        A frame without any skin (a dropout) says nothing, as for the static map.
+        """
+        if self._skin_since_first is None:
+            self._skin_since_first = mask > 0
+        elif mask.any():
+            self._skin_since_first &= mask > 0
 
     def _remove_static_skin(self, cam: int, mask: np.ndarray) -> np.ndarray:
         """Drop pixels that have been skin-coloured for ~``static_skin_s`` without a break.
@@ -1217,7 +1225,7 @@ class BodyTracker:
             if st.again:
                 # a hand come to rest is on pixels it moved onto; a board has
                 # been skin since the first frame
-                skin = self._share(self._raw_left_mask > 0, st.start, self.hand_radius)
+                skin = self._share(self._raw_left_mask, st.start, self.hand_radius)
                 old = self._share(self._skin_since_first, st.start, self.hand_radius)
                 if old < 0.5 * skin or skin == 0.0:
                     continue
@@ -1270,14 +1278,15 @@ class BodyTracker:
         return self._share(self._static_skin, X, 0.5 * r_m)
 
     def _share(self, left_map: np.ndarray | None, X: np.ndarray, r_m: float) -> float:
-        """The share of True in a left-image map within radius r_m (m) of point X (0: none)."""
+        """The share of set pixels (bool, or a 0/255 mask) in a left-image map within
+        radius r_m (m) of point X (0: no map, or X not in view)."""
         if left_map is None:
             return 0.0
         box = self._disc_box(self.views[0], X, r_m)
         if box is None:
             return 0.0
         x0, y0, x1, y1 = box
-        return float(left_map[y0:y1, x0:x1].mean())
+        return float((left_map[y0:y1, x0:x1] > 0).mean())
 
     def _own_side(self, points: np.ndarray, arm: str) -> np.ndarray:
         """(K,) whether points (K, 3) lie on the arm's side of the estimated body (10 cm slack)."""
