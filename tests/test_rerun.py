@@ -134,6 +134,8 @@ def test_tracking_rrd_images_overlays_cameras_and_series(tmp_path):
             self.particle_hands = np.repeat(hand[None], 7, axis=0)
             self.contour_left = [np.array([[0.0, 0.0], [10.0, 10.0], [20.0, 0.0]])]
             self.observed = {"head": None, "left": hand[0], "right": hand[1]}
+            self.torso_yaw = 0.01 * i
+            self.yaw_shoulders = np.nan if i < 4 else 0.3  # none before enough measurements
 
     debug = [Dbg(i) for i in range(0, n, 2)]  # debug for every other frame
     path = tmp_path / "t.rrd"
@@ -157,6 +159,10 @@ def test_tracking_rrd_images_overlays_cameras_and_series(tmp_path):
     tr = np.array(column(ents[f"{root}/cam_right"], "Transform3D:translation")[0])
     assert abs(np.linalg.norm(tr - tl) - recording.rig.baseline_m) < 1e-6
     assert rows(ents["/tracking/rec/joints/left_elbow_flexion"]) == n
+    yaw = column(ents["/tracking/rec/torso/yaw"], "Scalars:scalars")
+    np.testing.assert_allclose(np.ravel(yaw), 0.01 * np.arange(0, n, 2), atol=1e-12)
+    held = column(ents["/tracking/rec/torso/yaw_shoulders"], "Scalars:scalars")
+    assert len(held) == len(range(4, n, 2)) and np.allclose(np.ravel(held), 0.3)
     conf = column(ents["/tracking/rec/confidence/ess"], "Scalars:scalars")
     np.testing.assert_allclose(np.ravel(conf), np.linspace(0.1, 0.9, n), atol=1e-9)
     labels = column(ents[f"{root}/observed"], "Points3D:labels")

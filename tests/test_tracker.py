@@ -716,3 +716,37 @@ def test_hands_inside_a_blob_of_clothes_at_the_start_are_found_in_the_persons_co
     assert late_error(specks(False), 0) > 0.3  # the control: the first look's specks
     assert max(late_error(specks(True), s) for s in (0, 1)) < 0.1
     assert late_error({}, 0) < 0.1  # the defaults
+
+
+def _yaw_errors_deg(out, rec, folder: Path) -> np.ndarray:
+    """Per frame, the estimated torso's yaw minus the true one (deg), from the shoulders'
+    line about the left camera's vertical."""
+    gt, _ = truth(folder)
+    T = out.frames_expected
+
+    def yaw(points: dict) -> np.ndarray:
+        d = (points["left_shoulder"][:T] - points["right_shoulder"][:T]) @ rec.rig.left.R.T
+        return np.degrees(np.arctan2(d[:, 2], d[:, 0]))
+
+    return yaw(out.positions.points) - yaw(gt.points)
+
+
+def test_a_turned_body_is_turned_by_its_shoulders_depth(tmp_path: Path) -> None:
+    """Synthetic seed 12, pouring no. 1 (as the benchmark renders it): the person stands
+    turned by 18.4 deg.  The torso and head are rotationally symmetric, so only the
+    shoulders show it, by about one pixel of disparity each; the filter kept the body
+    facing the cameras (1 deg).  The sleeves' outer edges below both shoulders, in both
+    views, give each shoulder's depth, and their difference the yaw."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(tmp_path / "p01", "pouring", 12, frames=60, demo_no=1, benchmark=True)
+    rec = open_recording(folder)
+
+    def late_yaw_error(on: bool, seed: int) -> float:
+        opts = TrackerOptions.from_dict({"filter": {"shoulder_yaw": on}})
+        out = track_recording(rec, opts, seed=seed)
+        return float(np.nanmean(np.abs(_yaw_errors_deg(out, rec, folder)[40:])))
+
+    assert late_yaw_error(False, 0) > 10.0  # the control: facing the cameras
+    assert max(late_yaw_error(True, s) for s in (0, 1)) < 5.0
+    assert TrackerOptions().filter.shoulder_yaw

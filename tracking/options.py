@@ -359,10 +359,29 @@ class FilterOptions:
     #: extrapolate the torso with its last velocity like the arms (False: the torso
     #: only diffuses, without the motion-adaptive growth)
     torso_velocity: bool = False
+    #: the torso's yaw measured from the shoulders' stereo depth (the sleeves'
+    #: outer edges, ``tracking/shoulder_yaw.py``): once ``shoulder_yaw_min``
+    #: frames measured it, the torso prior's yaw is the median of the last
+    #: ``shoulder_yaw_window`` measurements, with std ``shoulder_yaw_prior`` (rad)
+    shoulder_yaw: bool = True
+    shoulder_yaw_prior: float = 0.08
+    shoulder_yaw_min: int = 10
+    shoulder_yaw_window: int = 90
+    #: Lab distance (OpenCV's 8-bit Lab) beyond which a pixel is no longer the sleeve
+    sleeve_threshold: float = 25.0
 
     def __post_init__(self) -> None:
         if self.smooth_s < 0:
             raise ValueError(f"smooth_s must be >= 0 (0 = off), got {self.smooth_s!r}")
+        if not self.shoulder_yaw_prior > 0:
+            raise ValueError(f"shoulder_yaw_prior must be > 0, got {self.shoulder_yaw_prior!r}")
+        if self.shoulder_yaw_min < 1 or self.shoulder_yaw_window < 1:
+            raise ValueError(
+                "shoulder_yaw_min and shoulder_yaw_window must be >= 1, got "
+                f"{self.shoulder_yaw_min!r} and {self.shoulder_yaw_window!r}"
+            )
+        if not self.sleeve_threshold > 0:
+            raise ValueError(f"sleeve_threshold must be > 0, got {self.sleeve_threshold!r}")
 
 
 @dataclass

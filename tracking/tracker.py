@@ -56,6 +56,12 @@ from bimimic.tracking.options import SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
 from bimimic.tracking.region import hand_on_skin, region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
+from bimimic.tracking.shoulder_yaw import (
+    ROW_FRACTIONS,
+    shoulder_depth_offset,
+    sleeve_colour,
+    yaw_correction,
+)
 from bimimic.tracking.skin import Blobs, components, find_blobs, person_skin, skin_mask
 from bimimic.tracking.smoothing import smooth_runs
 from bimimic.tracking.torso_fit import OutlineModel, blurred, fit_torso
@@ -83,6 +89,10 @@ _HEAD_BACK_FRAMES = 5
 _SAME_POINT_M = 0.03
 #: how far in front of a track come to rest (body frame) the point it is handed over to lies
 _AGAIN_FORWARD_M = 0.15
+#: the shoulders' depth is read only where the upper arm runs within 40 deg of vertical
+_TAN_40 = float(np.tan(np.radians(40.0)))
+#: a yaw measured further than this (rad) from the estimate is no measurement
+_MAX_YAW_CHANGE = 0.6
 
 #: Estimated joints per arm (theta3..theta6), as named in the Demonstration.
 ARM_STATE_JOINTS: tuple[str, ...] = (
@@ -142,6 +152,10 @@ class FrameDebug:
     ess: float
     best_loglik: float
     masks: tuple[np.ndarray, np.ndarray] | None = None
+    #: the estimated torso's yaw and the yaw its prior holds it to from the
+    #: shoulders' depth (rad; NaN before enough measurements, ``filter.shoulder_yaw``)
+    torso_yaw: float = float("nan")
+    yaw_shoulders: float = float("nan")
 
 
 @dataclass
@@ -250,6 +264,9 @@ class BodyTracker:
         #: the head's blob lay off the torso fitted at the start (merged with a board)
         self._head_off = False
         self._head_back = 0
+        #: per arm, the sleeve's Lab colour near the shoulder (``filter.shoulder_yaw``)
+        self._sleeve: dict[str, np.ndarray | None] = dict.fromkeys(ARMS)
+        self._yaw_measured: list[float] = []  # the torso's yaw from the shoulders' depth
         self._setup_model()
 
     # ------------------------------------------------------------------ model
@@ -420,9 +437,88 @@ class BodyTracker:
         if fo.torso_prior_m > 0:
             d = state[:, :3] - self._anchor[:3]
             out -= 0.5 * np.einsum("pk,pk->p", d, d) / fo.torso_prior_m**2
-        if fo.torso_prior_yaw > 0:
-            out -= 0.5 * ((state[:, 3] - self._anchor[3]) / fo.torso_prior_yaw) ** 2
+        yaw, std = self._anchor[3], fo.torso_prior_yaw
+        measured = self._shoulder_yaw()
+        if np.isfinite(measured):
+            yaw, std = measured, fo.shoulder_yaw_prior
+        if std > 0:
+            out -= 0.5 * ((state[:, 3] - yaw) / std) ** 2
         return out
+
+    def _shoulder_yaw(self) -> float:
+        """The torso's yaw from the shoulders' depth (rad): the median of the last
+        measurements, NaN before ``filter.shoulder_yaw_min`` of them."""
+        fo = self.opts.filter
+        if not fo.shoulder_yaw or len(self._yaw_measured) < fo.shoulder_yaw_min:
+            return float("nan")
+        return float(np.median(self._yaw_measured[-fo.shoulder_yaw_window :]))
+
+    def _measure_shoulder_yaw(self, images: tuple[np.ndarray, np.ndarray], estimate) -> None:
+        """The torso's yaw from the sleeves' outer edges below both shoulders, if both are seen.
+
+        Each upper arm's depth near its shoulder is measured against the
+        estimate's (``tracking/shoulder_yaw.py``); the yaw that moves the
+        model's shoulders by the difference is appended to ``_yaw_measured``.
+        Rows are scanned only where the upper arm runs within 40 deg of the
+        image's vertical, so that the row crosses the sleeve's side.  Each
+        arm's sleeve colour is taken at the first such frame, across the
+        middle of its upper arm just below the shoulder.
+        """
+        fo = self.opts.filter
+        p, L = self._est_points, self.body.lengths
+        f = ROW_FRACTIONS
+        radius = L["upper_arm_radius_top"] + f * (
+            L["upper_arm_radius_bottom"] - L["upper_arm_radius_top"]
+        )
+        focal = float(self.track_rig.left.K[0, 0])
+        # per arm the rows' axis points, then both shoulders: one projection per view
+        axes = [
+            p[f"{a}_shoulder"][None] + f[:, None] * (p[f"{a}_elbow"] - p[f"{a}_shoulder"])
+            for a in ARMS
+        ]
+        X = np.concatenate([*axes, [p["left_shoulder"], p["right_shoulder"]]])
+        if not np.isfinite(X).all() or X[:, 2].min() <= 0.1:
+            return
+        uvs = [project_points(v, X[None])[0] for v in self.views]
+        n = len(f)
+        offsets = {}
+        for j, arm in enumerate(ARMS):
+            A = axes[j]
+            uv = tuple(q[j * n : (j + 1) * n] for q in uvs)
+            du, dv = uv[0][-1] - uv[0][0]
+            if abs(du) > _TAN_40 * abs(dv):
+                return
+            if self._sleeve[arm] is None:
+                self._sleeve[arm] = sleeve_colour(
+                    images[0], uv[0][n // 2], 0.6 * focal * radius[n // 2] / A[n // 2, 2]
+                )
+                return
+            # away from the other shoulder, in each view
+            outward = tuple(float(np.sign(q[j * n, 0] - q[2 * n + 1 - j, 0])) for q in uvs)
+            found = shoulder_depth_offset(
+                self.track_rig,
+                images,
+                uv,
+                outward,
+                A[:, 2],
+                focal * radius / A[:, 2],
+                self._sleeve[arm],
+                fo.sleeve_threshold,
+            )
+            if found is None:
+                return
+            offsets[arm] = found.offset_m
+        eps = 0.01
+        s = np.repeat(estimate[None], 2, axis=0)
+        s[:, 3] += (-eps, eps)
+        pts = self.model_points(s)
+        dz = pts["left_shoulder"][:, 2] - pts["right_shoulder"][:, 2]
+        slope = float(dz[1] - dz[0]) / (2 * eps)
+        if abs(slope) < 0.1:  # turned side-on: the depths hardly tell the yaw
+            return
+        change = yaw_correction(offsets["left"], offsets["right"], slope)
+        if abs(change) <= _MAX_YAW_CHANGE:
+            self._yaw_measured.append(float(estimate[3] + change))
 
     def _anchored_head(self) -> np.ndarray | None:
         """Where the anchored torso puts the head's skin blob (tracking frame)."""
@@ -1434,6 +1530,7 @@ class BodyTracker:
             self.ids = IdentityTracker(self.dt, self.opts.identity)
             self.missing_head = self._lost = 0
             self.missing_hand = dict.fromkeys(ARMS, 0)
+            self._sleeve, self._yaw_measured = dict.fromkeys(ARMS), []
         t0 = _time.perf_counter()
         # the last estimate's body points, for the cues that look where the person was
         self._prev_points = (
@@ -1656,9 +1753,14 @@ class BodyTracker:
         t1 = self.timers.add("resampling", t1)
         self.prev_ess = ess / pf.n
         self.prev_estimates = (self.prev_estimates + [estimate])[-2:]
-        return self._result(
+        result = self._result(
             index, t, estimate, observed, grads, ess, best, (bl, br), obs, masks, hands_particles
         )
+        if fo.shoulder_yaw and self._anchor_n * self.dt >= fo.torso_prior_after_s:
+            # from when the prior applies: the first second's arms are still settling
+            self._measure_shoulder_yaw((left, right), estimate)
+            t1 = self.timers.add("cues", t1)
+        return result
 
     def _learn_person_skin(self, left: np.ndarray, mask: np.ndarray) -> SkinOptions:
         """This person's skin ranges from the face (the model's head sphere in the left image)."""
@@ -1879,6 +1981,8 @@ class BodyTracker:
             ess=ess,
             best_loglik=best,
             masks=masks if self.collect_masks else None,
+            torso_yaw=float(self.prev_estimates[-1][3]) if self.prev_estimates else float("nan"),
+            yaw_shoulders=self._shoulder_yaw(),
         )
 
 

@@ -15,6 +15,8 @@ Entity layout under ``entity`` (default ``tracking/<recording>``)::
     world/body/skeleton             rr.LineStrips3D between the FK points (body frame)
     world/body/limbs                rr.Capsules3D of the body model's limbs
     joints/<arm>_<joint>            rr.Scalars (rad) per frame
+    torso/yaw, torso/yaw_shoulders  rr.Scalars (rad): the filter's yaw, and the one the
+                                    shoulders' depth holds its prior to (debug records)
     confidence/<key>                rr.Scalars per frame
 
 Timelines: ``frame`` (sequence) and ``time`` (duration, s).  The debug record
@@ -317,6 +319,13 @@ def log_tracking(
             continue
         for c, name in enumerate(s.joint_names):
             log_series(rec, f"{root}/joints/{arm}_{name}", frames, times, s.joints[:, c])
+    for key in ("torso_yaw", "yaw_shoulders"):
+        yaw = np.full(n, np.nan)
+        for i, d in by_frame.items():
+            if 0 <= i < n:
+                yaw[i] = float(getattr(d, key, np.nan))
+        name = "yaw" if key == "torso_yaw" else key
+        log_series(rec, f"{root}/torso/{name}", frames, times, yaw)
     for key, value in (getattr(demo, "confidence", None) or {}).items():
         value = np.asarray(value, dtype=np.float64)
         if value.ndim == 1 and len(value) == n:
