@@ -265,6 +265,11 @@ def test_bad_new_options_are_clear_errors():
         ({"identity": {"still_again_s": -0.5}}, "still_again_s must be >= 0"),
         ({"identity": {"still_m": 0.0}}, "still_m must be positive"),
         ({"identity": {"handover_frames": 0}}, "handover_frames must be >= 1"),
+        ({"filter": {"shoulder_yaw": "on"}}, "shoulder_yaw must be bool"),
+        ({"filter": {"shoulder_yaw_prior": 0.0}}, "shoulder_yaw_prior must be > 0"),
+        ({"filter": {"shoulder_yaw_min": 0}}, "shoulder_yaw_min and shoulder_yaw_window"),
+        ({"filter": {"shoulder_yaw_window": 0}}, "shoulder_yaw_min and shoulder_yaw_window"),
+        ({"filter": {"sleeve_threshold": -5.0}}, "sleeve_threshold must be > 0"),
     ):
         with pytest.raises(ValueError, match=msg):
             TrackerOptions.from_dict(bad)

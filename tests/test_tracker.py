@@ -735,18 +735,19 @@ def test_a_turned_body_is_turned_by_its_shoulders_depth(tmp_path: Path) -> None:
     """Synthetic seed 12, pouring no. 1 (as the benchmark renders it): the person stands
     turned by 18.4 deg.  The torso and head are rotationally symmetric, so only the
     shoulders show it, by about one pixel of disparity each; the filter kept the body
-    facing the cameras (1 deg).  The sleeves' outer edges below both shoulders, in both
-    views, give each shoulder's depth, and their difference the yaw."""
+    facing the cameras (19 deg off over frames 85-99).  The sleeves' outer edges below
+    both shoulders, in both views, give each shoulder's depth, and their difference the
+    yaw (1.1-1.5 deg off under tracker seeds 0 and 1)."""
     from bimimic.capture.recording import open_recording
 
-    folder = make_recording(tmp_path / "p01", "pouring", 12, frames=60, demo_no=1, benchmark=True)
+    folder = make_recording(tmp_path / "p01", "pouring", 12, frames=100, demo_no=1, benchmark=True)
     rec = open_recording(folder)
 
     def late_yaw_error(on: bool, seed: int) -> float:
         opts = TrackerOptions.from_dict({"filter": {"shoulder_yaw": on}})
         out = track_recording(rec, opts, seed=seed)
-        return float(np.nanmean(np.abs(_yaw_errors_deg(out, rec, folder)[40:])))
+        return float(np.nanmean(np.abs(_yaw_errors_deg(out, rec, folder)[85:])))
 
     assert late_yaw_error(False, 0) > 10.0  # the control: facing the cameras
-    assert max(late_yaw_error(True, s) for s in (0, 1)) < 5.0
+    assert max(late_yaw_error(True, s) for s in (0, 1)) < 4.0
     assert TrackerOptions().filter.shoulder_yaw

@@ -24,6 +24,8 @@ from bimimic.calibration.rig import StereoRig, triangulate
 
 #: the fractions of the upper arm, from the shoulder toward the elbow, whose rows are scanned
 ROW_FRACTIONS = np.linspace(0.0, 0.15, 8)
+#: the row whose patch across the arm gives the sleeve's colour (6 % of the way down)
+COLOUR_ROW = 3
 
 
 def sleeve_colour(

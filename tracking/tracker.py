@@ -57,6 +57,7 @@ from bimimic.tracking.particle_filter import ParticleFilter
 from bimimic.tracking.region import hand_on_skin, region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
 from bimimic.tracking.shoulder_yaw import (
+    COLOUR_ROW,
     ROW_FRACTIONS,
     shoulder_depth_offset,
     sleeve_colour,
@@ -489,8 +490,9 @@ class BodyTracker:
             if abs(du) > _TAN_40 * abs(dv):
                 return
             if self._sleeve[arm] is None:
+                c = COLOUR_ROW
                 self._sleeve[arm] = sleeve_colour(
-                    images[0], uv[0][n // 2], 0.6 * focal * radius[n // 2] / A[n // 2, 2]
+                    images[0], uv[0][c], 0.6 * focal * radius[c] / A[c, 2]
                 )
                 return
             # away from the other shoulder, in each view
@@ -1756,8 +1758,7 @@ class BodyTracker:
         result = self._result(
             index, t, estimate, observed, grads, ess, best, (bl, br), obs, masks, hands_particles
         )
-        if fo.shoulder_yaw and self._anchor_n * self.dt >= fo.torso_prior_after_s:
-            # from when the prior applies: the first second's arms are still settling
+        if fo.shoulder_yaw:
             self._measure_shoulder_yaw((left, right), estimate)
             t1 = self.timers.add("cues", t1)
         return result
