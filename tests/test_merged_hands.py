@@ -269,6 +269,8 @@ def test_bad_new_options_are_clear_errors():
         ({"filter": {"shoulder_yaw_prior": 0.0}}, "shoulder_yaw_prior must be > 0"),
         ({"filter": {"shoulder_yaw_min": 0}}, "shoulder_yaw_min and shoulder_yaw_window"),
         ({"filter": {"shoulder_yaw_window": 0}}, "shoulder_yaw_min and shoulder_yaw_window"),
+        ({"filter": {"shoulder_yaw_first": 11}}, r"shoulder_yaw_first must be in \[1, "),
+        ({"filter": {"shoulder_yaw_first": 0}}, r"shoulder_yaw_first must be in \[1, "),
         ({"filter": {"sleeve_threshold": -5.0}}, "sleeve_threshold must be > 0"),
     ):
         with pytest.raises(ValueError, match=msg):

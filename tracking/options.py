@@ -360,11 +360,13 @@ class FilterOptions:
     #: only diffuses, without the motion-adaptive growth)
     torso_velocity: bool = False
     #: the torso's yaw measured from the shoulders' stereo depth (the sleeves'
-    #: outer edges, ``tracking/shoulder_yaw.py``): once ``shoulder_yaw_min``
+    #: outer edges, ``tracking/shoulder_yaw.py``): once ``shoulder_yaw_first``
     #: frames measured it, the torso prior's yaw is the median of the last
     #: ``shoulder_yaw_window`` measurements, with std ``shoulder_yaw_prior`` (rad)
+    #: from ``shoulder_yaw_min`` measurements on and sqrt(min / n) times it before
     shoulder_yaw: bool = True
     shoulder_yaw_prior: float = 0.08
+    shoulder_yaw_first: int = 3
     shoulder_yaw_min: int = 10
     shoulder_yaw_window: int = 90
     #: Lab distance (OpenCV's 8-bit Lab) beyond which a pixel is no longer the sleeve
@@ -379,6 +381,11 @@ class FilterOptions:
             raise ValueError(
                 "shoulder_yaw_min and shoulder_yaw_window must be >= 1, got "
                 f"{self.shoulder_yaw_min!r} and {self.shoulder_yaw_window!r}"
+            )
+        if not 1 <= self.shoulder_yaw_first <= self.shoulder_yaw_min:
+            raise ValueError(
+                "shoulder_yaw_first must be in [1, shoulder_yaw_min], got "
+                f"{self.shoulder_yaw_first!r}"
             )
         if not self.sleeve_threshold > 0:
             raise ValueError(f"sleeve_threshold must be > 0, got {self.sleeve_threshold!r}")

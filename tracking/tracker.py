@@ -441,16 +441,19 @@ class BodyTracker:
         yaw, std = self._anchor[3], fo.torso_prior_yaw
         measured = self._shoulder_yaw()
         if np.isfinite(measured):
-            yaw, std = measured, fo.shoulder_yaw_prior
+            # a median of few measurements is held more loosely: its error ~ 1 / sqrt(n)
+            n = len(self._yaw_measured)
+            yaw = measured
+            std = fo.shoulder_yaw_prior * np.sqrt(max(fo.shoulder_yaw_min / n, 1.0))
         if std > 0:
             out -= 0.5 * ((state[:, 3] - yaw) / std) ** 2
         return out
 
     def _shoulder_yaw(self) -> float:
         """The torso's yaw from the shoulders' depth (rad): the median of the last
-        measurements, NaN before ``filter.shoulder_yaw_min`` of them."""
+        measurements, NaN before ``filter.shoulder_yaw_first`` of them."""
         fo = self.opts.filter
-        if not fo.shoulder_yaw or len(self._yaw_measured) < fo.shoulder_yaw_min:
+        if not fo.shoulder_yaw or len(self._yaw_measured) < fo.shoulder_yaw_first:
             return float("nan")
         return float(np.median(self._yaw_measured[-fo.shoulder_yaw_window :]))
 
