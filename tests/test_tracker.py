@@ -582,8 +582,9 @@ def test_a_hand_hidden_behind_a_bottle_does_not_stray_onto_the_neck(tmp_path: Pa
     asked there, the particles that strayed onto the neck won and the track took a piece
     of the neck (0.40-0.46 m off over frames 75-89 under tracker seeds 0-2); with no term
     in the view that does not see the hand, it stays (0.02-0.03 m).  The torso fit at the
-    start (a default since) starts this recording's torso 3 cm elsewhere, and the control
-    then no longer strays: it is off in both arms of this test, which is about the term."""
+    start and the yaw from the shoulders' depth (defaults since) start or turn this
+    recording's torso elsewhere, and the control then no longer strays (0.035 m with the
+    yaw): both are off in both arms of this test, which is about the term."""
     from bimimic.capture.recording import open_recording
 
     folder = make_recording(tmp_path / "p05", "pouring", 11, frames=90, demo_no=5, benchmark=True)
@@ -594,6 +595,7 @@ def test_a_hand_hidden_behind_a_bottle_does_not_stray_onto_the_neck(tmp_path: Pa
             {
                 "likelihood": {"region_skip_hidden": skip},
                 "identity": {"torso_fit_at_start": False},
+                "filter": {"shoulder_yaw": False},
             }
         )
         return float(
