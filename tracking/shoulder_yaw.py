@@ -59,9 +59,9 @@ def outer_edges(
     row, the run starts at uv or, where uv is not the colour (the model's
     arm lies beside the real one), at the colour's nearest pixel within
     ``in_px`` (N,) inward or outward; where the run ends outward, the edge
-    is the sub-pixel point half-way in colour distance to what lies beyond.  NaN where no pixel of the
-    colour is that near, the run does not end within ``out_px`` (N,) of uv,
-    or the scan leaves the image.
+    is the sub-pixel point half-way in colour distance to what lies
+    beyond.  NaN where no pixel of the colour is that near, the run does
+    not end within ``out_px`` (N,) of uv, or the scan leaves the image.
     """
     uv = np.asarray(uv, np.float64).reshape(-1, 2)
     out = np.full((len(uv), 2), np.nan)
@@ -98,7 +98,7 @@ def outer_edges(
     jm, jp = np.maximum(j - 1, 0), np.minimum(j + 1, len(k) - 1)
     half = 0.5 * np.maximum(d[r, j], d[r, jp])
     lo = np.where(d[r, j] >= half, jm, j)  # the crossing lies after sample lo
-    a, b = d[r, lo], d[r, lo + 1 if len(k) > 1 else lo]
+    a, b = d[r, lo], d[r, np.minimum(lo + 1, len(k) - 1)]
     frac = np.clip((half - a) / np.maximum(b - a, 1e-6), 0.0, 1.0)
     xe = X[r, lo] + sign[valid] * frac
     out[np.flatnonzero(valid)[ok]] = np.column_stack([xe[ok], Y[ok].astype(float)])
@@ -126,7 +126,7 @@ def shoulder_depth_offset(
     max_spread_m: float = 0.03,
     max_shift_px: float = 2.5,
 ) -> ShoulderDepth | None:
-    """The sleeve's outer edge, in both views, against the model's upper arm (Sec. 4's model).
+    """The sleeve's outer edge, in both views, against the body model's upper arm.
 
     ``rig`` in the left camera's frame; ``uv`` the model's axis points (N, 2)
     near the shoulder projected into each view, ``outward`` the side away
