@@ -10,6 +10,7 @@ the baseline (skin blobs triangulated, no model, no filter):
 - mean and 95th-percentile 3D hand error (mm, world frame) over the frames each method
   reports (and the share of frames it reports);
 - shoulder and elbow angle MAE (degrees; tracker only: the baseline has no model);
+- the torso's yaw error (degrees: the shoulders' line about the camera's vertical);
 - left/right swaps (frames where the reported left hand lies nearer the true
   right hand, and vice versa, by more than 5 cm);
 - fps at 640x480 and the time per stage (cues, prediction, likelihood, resampling).
@@ -126,6 +127,17 @@ def score_recording(
     res["torso_errors"] = e[np.isfinite(e)]
     e = np.linalg.norm(out.positions.points["head"] - gt.points["head"][:T], axis=1)
     res["head_errors"] = e[np.isfinite(e)]
+    # the torso's yaw: the shoulders' line about the left camera's vertical (the person
+    # stands upright in it), estimate against truth
+    yaw = [
+        np.arctan2(d[:, 2], d[:, 0])
+        for d in (
+            (p["left_shoulder"][:T] - p["right_shoulder"][:T]) @ rec.rig.left.R.T
+            for p in (out.positions.points, gt.points)
+        )
+    ]
+    e = np.abs(np.angle(np.exp(1j * (yaw[0] - yaw[1]))))
+    res["yaw_errors"] = e[np.isfinite(e)]
     ang = {"shoulder": [], "elbow": []}
     for arm in ARMS:
         s = out.demo.arm(arm)
@@ -241,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
             f"(cover {r['tracker']['coverage']:.2f}, swaps {r['tracker']['swaps']}, "
             f"body {1000 * r['tracker']['body_errors'].mean():6.1f} mm, "
             f"torso {1000 * r['tracker']['torso_errors'].mean():5.1f} mm, "
+            f"yaw {np.degrees(r['tracker']['yaw_errors'].mean()):4.1f} deg, "
             f"MAE {np.degrees(r['angles']['shoulder'].mean()):4.1f}/"
             f"{np.degrees(r['angles']['elbow'].mean()):4.1f} deg)  "
             f"baseline {1000 * b.mean() if len(b) else float('nan'):6.1f} mm "
@@ -271,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     tb = np.concatenate([r["tracker"]["body_errors"] for r in results]) * 1000
     tt = np.concatenate([r["tracker"]["torso_errors"] for r in results]) * 1000
     th = np.concatenate([r["tracker"]["head_errors"] for r in results]) * 1000
+    ty = np.degrees(np.concatenate([r["tracker"]["yaw_errors"] for r in results]))
     sh = np.degrees(np.concatenate([r["angles"]["shoulder"] for r in results]))
     el = np.degrees(np.concatenate([r["angles"]["elbow"] for r in results]))
     n_frames = sum(r["frames"] for r in results)
@@ -291,6 +305,7 @@ def main(argv: list[str] | None = None) -> int:
         "tracker_body_hand_p95_mm": round(float(np.percentile(tb, 95)), 2),
         "tracker_torso_mean_mm": round(float(tt.mean()), 2),
         "tracker_head_mean_mm": round(float(th.mean()), 2),
+        "tracker_torso_yaw_mean_deg": round(float(ty.mean()), 2),
         "tracker_coverage": round(float(np.mean([r["tracker"]["coverage"] for r in results])), 3),
         "tracker_swaps": int(sum(r["tracker"]["swaps"] for r in results)),
         "tracker_swaps_hands_apart": int(sum(r["tracker"]["swaps_apart"] for r in results)),
@@ -317,7 +332,8 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"tracker (body frame, what learning uses): hand {summary['tracker_body_hand_mean_mm']} mm mean, "
         f"{summary['tracker_body_hand_p95_mm']} mm p95; torso (shoulder midpoint) "
-        f"{summary['tracker_torso_mean_mm']} mm, head {summary['tracker_head_mean_mm']} mm mean"
+        f"{summary['tracker_torso_mean_mm']} mm, head {summary['tracker_head_mean_mm']} mm mean, "
+        f"torso yaw {summary['tracker_torso_yaw_mean_deg']} deg mean"
     )
     print(
         f"baseline: hand {summary['baseline_hand_mean_mm']} mm mean, {summary['baseline_hand_p95_mm']} mm p95, "
