@@ -147,7 +147,7 @@ def shoulder_depth_offset(
     # the disparity of the model's depth error: a pixel or two, not the 3-5 px of an
     # edge of the sleeve's shading bands or of the background in one view only
     shift = (left[:, 0] - uv[0][:, 0]) - (right[:, 0] - uv[1][:, 0])
-    ok = np.isfinite(shift) & (np.abs(np.nan_to_num(shift, nan=np.inf)) <= max_shift_px)
+    ok = np.abs(np.nan_to_num(shift, nan=np.inf)) <= max_shift_px  # NaN: not found in a view
     if ok.sum() < min_samples:
         return None
     z = triangulate(rig, left[ok], right[ok])[:, 2]

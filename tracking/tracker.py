@@ -513,11 +513,13 @@ class BodyTracker:
             if found is None:
                 return
             offsets[arm] = found.offset_m
+        # d(z_left - z_right) / d yaw, central difference: the shoulders are fixed in
+        # the body frame, which the yaw turns (body_to_track), so no FK is needed
         eps = 0.01
         s = np.repeat(estimate[None], 2, axis=0)
         s[:, 3] += (-eps, eps)
-        pts = self.model_points(s)
-        dz = pts["left_shoulder"][:, 2] - pts["right_shoulder"][:, 2]
+        R, _ = body_to_track(s)
+        dz = R[:, 2] @ (self._est_body["left_shoulder"] - self._est_body["right_shoulder"])
         slope = float(dz[1] - dz[0]) / (2 * eps)
         if abs(slope) < 0.1:  # turned side-on: the depths hardly tell the yaw
             return
