@@ -636,14 +636,17 @@ def test_a_hand_track_come_to_rest_on_a_board_is_handed_over_to_the_moving_hand(
     and stays there: the board, released with the hand's blob, is kept as the person's
     skin near the estimate.  The track moved, so the stillness since the start never
     counts (0.5-0.6 m off over frames 48-59).  A track that came to rest, on skin that has
-    been skin since the first frame, is handed over like one that never moved."""
+    been skin since the first frame, is handed over like one that never moved.  The
+    start's check is off in both: a second start finds this hand from the start
+    (tests/test_start_check.py), and this test is about the hand-over."""
     from bimimic.capture.recording import open_recording
 
     folder = make_recording(tmp_path / "p02", "pouring", 13, frames=60, demo_no=2, benchmark=True)
     rec = open_recording(folder)
 
     def late_error(again_s: float, seed: int) -> float:
-        return _late_error(rec, folder, {"identity": {"still_again_s": again_s}}, seed, 48)
+        opts = {"identity": {"still_again_s": again_s, "start_check_s": 0.0}}
+        return _late_error(rec, folder, opts, seed, 48)
 
     assert late_error(0.0, 0) > 0.3  # the control: the board all along
     assert max(late_error(1.0, s) for s in (0, 1)) < 0.06

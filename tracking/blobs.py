@@ -358,7 +358,10 @@ HEAD_CANDIDATE_RADIUS_H: tuple[float, float] = (0.02, 0.12)
 
 
 def initial_assignment(
-    obs: StereoBlobs, body_height_m: float, max_elongation: float = 3.5
+    obs: StereoBlobs,
+    body_height_m: float,
+    max_elongation: float = 3.5,
+    max_hand_radius_h: float = HAND_RADIUS_H[1],
 ) -> dict[str, int]:
     """Head and hands from a frame's points with no history (automatic initialisation).
 
@@ -371,7 +374,9 @@ def initial_assignment(
     so their left is at larger x) and not behind the body, the largest one
     per side.  The head that explains the most hands wins, the highest among
     equals (a skin-coloured poster far behind the person explains none).
-    Returns {} when no head is seen: the tracker then waits.
+    ``max_hand_radius_h``: the largest hand radius / H (a smaller one leaves
+    a hand merged with skin-coloured background unassigned).  Returns {}
+    when no head is seen: the tracker then waits.
     """
     H = body_height_m
     lo, hi = HEAD_CANDIDATE_RADIUS_H
@@ -380,7 +385,7 @@ def initial_assignment(
         return {}
     best: tuple[float, dict[str, int]] | None = None
     for head in heads:
-        found = hands_for_head(obs, int(head), H, max_elongation)
+        found = hands_for_head(obs, int(head), H, max_elongation, max_hand_radius_h)
         # the head that explains the most hands; among equals the highest (y is down)
         score = len(found) - 0.1 * obs.points[head, 1]
         if best is None or score > best[0]:
@@ -388,8 +393,17 @@ def initial_assignment(
     return best[1]
 
 
-def hands_for_head(obs: StereoBlobs, head: int, H: float, max_elongation: float) -> dict[str, int]:
-    """The head plus the hands that fit it (within reach on their own side, not behind)."""
+def hands_for_head(
+    obs: StereoBlobs,
+    head: int,
+    H: float,
+    max_elongation: float,
+    max_radius_h: float = HAND_RADIUS_H[1],
+) -> dict[str, int]:
+    """The head plus the hands that fit it (within reach on their own side, not behind).
+
+    A hand's radius lies within ``HAND_RADIUS_H``, capped at ``max_radius_h``.
+    """
     hp = obs.points[head]
     result = {"head": head}
     taken = {head}
@@ -400,7 +414,7 @@ def hands_for_head(obs: StereoBlobs, head: int, H: float, max_elongation: float)
         best, best_area = -1, 0.0
         for k in range(len(obs)):
             p = obs.points[k]
-            lo, hi = HAND_RADIUS_H
+            lo, hi = HAND_RADIUS_H[0], min(HAND_RADIUS_H[1], max_radius_h)
             if k in taken or not (lo * H <= obs.radius_m[k] <= hi * H):
                 continue
             if obs.elongation[k] > max_elongation or p[2] > hp[2] + 0.25:

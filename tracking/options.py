@@ -200,6 +200,18 @@ class IdentityOptions:
     #: the body height below the head sphere's centre (measured on renders, ~0.04)
     head_blob_drop_h: float = 0.04
     max_hand_elongation: float = 3.5  # bounding-box long / short side of a newly found hand
+    #: the largest radius / H of a hand taken at (re-)initialisation
+    start_hand_radius_h: float = 0.05
+    #: the start checked against a second one (``tracker.track_recording``): where
+    #: a hand taken at the first start is larger than ``start_check_radius_h``
+    #: (a hand merged with skin-coloured background: its centroid and depth lie
+    #: between the two), the first ``start_check_s`` s are tracked again with
+    #: hands capped at that radius, and the second start is kept where its mean
+    #: gradient cue of an arm (frames 5 on) beats the first's by
+    #: ``start_check_margin`` and neither arm's falls by as much (0 s = off)
+    start_check_s: float = 1.0
+    start_check_radius_h: float = 0.034
+    start_check_margin: float = 0.08
     acquire_m: float = 0.4  # a lost hand is re-acquired within this of the model's hand
     #: ... but never at a point this near a point a tracked hand took (0 = off)
     acquire_apart_m: float = 0.12
@@ -241,6 +253,13 @@ class IdentityOptions:
             raise ValueError(f"torso_fit_margin must be in [0, 1], got {self.torso_fit_margin}")
         if not self.speck_near_m >= 0:
             raise ValueError(f"speck_near_m must be >= 0, got {self.speck_near_m}")
+        for name in ("start_hand_radius_h", "start_check_radius_h"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if not self.start_check_s >= 0:
+            raise ValueError(f"start_check_s must be >= 0 (0 = off), got {self.start_check_s}")
+        if not self.start_check_margin >= 0:
+            raise ValueError(f"start_check_margin must be >= 0, got {self.start_check_margin}")
 
 
 @dataclass

@@ -65,6 +65,7 @@ from bimimic.tracking.shoulder_yaw import (
 )
 from bimimic.tracking.skin import Blobs, components, find_blobs, person_skin, skin_mask
 from bimimic.tracking.smoothing import smooth_runs
+from bimimic.tracking.start_check import second_start_options, second_start_wins
 from bimimic.tracking.torso_fit import OutlineModel, blurred, fit_torso
 
 #: px: the smallest blob cut apart at initialisation (a head at 4 m is ~2000 px)
@@ -247,6 +248,8 @@ class BodyTracker:
         self.pf: ParticleFilter | None = None
         self.prev_estimates: list[np.ndarray] = []
         self.missing_hand = dict.fromkeys(ARMS, 0)
+        #: whether the first start took a hand larger than ``start_check_radius_h`` (None: not yet)
+        self.start_doubt: bool | None = None
         self.missing_head = 0
         self._lost = 0  # frames in a row without any head or hand
         #: per arm, while its hand has not moved since the start
@@ -1018,7 +1021,7 @@ class BodyTracker:
             area = np.pi * (0.06 * H * f / at[2]) ** 2  # a head-sized disc, as seen
             whole = whole.concat(self._layer_pieces([at], [area]))
             k, cut = len(whole) - 1, frozenset({"head"})
-        found = hands_for_head(whole, k, H, io.max_hand_elongation)
+        found = hands_for_head(whole, k, H, io.max_hand_elongation, io.start_hand_radius_h)
         return whole, found, cut, best.origin
 
     def _colour_look(self, masks, images) -> tuple[StereoBlobs, dict[str, int]] | None:
@@ -1083,8 +1086,9 @@ class BodyTracker:
         window = self._depth_window(float(head_pair.points[0, 2]))
         whole = self._stereo(bl, br, self._greys, masks, None, window)
         obs = whole.concat(head_pair)
+        io = self.opts.identity
         hands = hands_for_head(
-            obs, len(whole), self.body.height_m, self.opts.identity.max_hand_elongation
+            obs, len(whole), self.body.height_m, io.max_hand_elongation, io.start_hand_radius_h
         )
         return obs, hands
 
@@ -1114,7 +1118,11 @@ class BodyTracker:
         window = self._depth_window(float(head.points[0, 2]))
         pairs = self._stereo(*person_blobs, self._greys, person_masks, None, window)
         found = hands_for_head(
-            pairs.concat(head), len(pairs), self.body.height_m, o.identity.max_hand_elongation
+            pairs.concat(head),
+            len(pairs),
+            self.body.height_m,
+            o.identity.max_hand_elongation,
+            o.identity.start_hand_radius_h,
         )
         taken = [obs.points[assignment[a]] for a in ARMS if a in assignment and a not in missing]
         new = {}
@@ -1138,11 +1146,12 @@ class BodyTracker:
 
     def _first_look(self, bl, br, masks, obs, so=None) -> tuple[StereoBlobs, dict[str, int]]:
         """Head and hands with no history; paired again where the head says the person is."""
-        assignment = initial_assignment(obs, self.body.height_m)
+        cap = self.opts.identity.start_hand_radius_h
+        assignment = initial_assignment(obs, self.body.height_m, max_hand_radius_h=cap)
         if "head" in assignment and self.opts.stereo.depth_window:
             window = self._depth_window(float(obs.points[assignment["head"], 2]))
             obs = self._stereo(bl, br, self._greys, masks, None, window, so)
-            assignment = initial_assignment(obs, self.body.height_m)
+            assignment = initial_assignment(obs, self.body.height_m, max_hand_radius_h=cap)
         return obs, assignment
 
     @property
@@ -1601,6 +1610,11 @@ class BodyTracker:
                 if more is not None:
                     obs, assignment = more
                     self._start(obs, assignment, origin)
+            if self.start_doubt is None:  # the first start only, not a re-initialisation
+                big = io.start_check_radius_h * self.body.height_m
+                self.start_doubt = any(
+                    obs.radius_m[assignment[a]] > big for a in ARMS if a in assignment
+                )
             observed = {
                 n: obs.points[k].copy() if n in assignment else None
                 for n, k in [(n, assignment.get(n)) for n in ("head", "left", "right")]
@@ -2009,6 +2023,11 @@ class TrackingOutput:
     ended_early: str = ""  # the reader's message when the video ended before its frame count
 
 
+def _second_seed(seed: int | np.random.Generator | None) -> int | np.random.Generator | None:
+    """The second start's random source: the same seed, or a child of the generator."""
+    return seed.spawn(1)[0] if isinstance(seed, np.random.Generator) else seed
+
+
 def track_recording(
     recording,
     options: TrackerOptions | None = None,
@@ -2042,6 +2061,49 @@ def track_recording(
     debug: list[FrameDebug] = []
     done = 0
     ended = ""
+
+    def record(i: int, res: FrameResult) -> None:
+        for n, c in res.observed.items():
+            if c is not None:
+                observed[n][i] = tracker.to_world(c)
+        if res.debug is not None:
+            debug.append(res.debug)
+        if res.state is None:
+            return
+        states[i] = res.state
+        conf["ess"][i] = res.ess
+        conf["best_loglik"][i] = res.best_loglik
+        for a in ARMS:
+            conf[f"{a}_gradient"][i] = res.arm_gradient[a]
+            valid[a][i] = res.valid[a]
+
+    # the first start_check_s s are kept for a second start (tracking.start_check)
+    opts = tracker.opts
+    check_n = int(round(opts.identity.start_check_s * fps))
+    head: list[tuple[int, float, np.ndarray, np.ndarray]] = []
+    first: list[FrameResult] = []
+
+    def settle() -> None:
+        nonlocal tracker
+        chosen = first
+        if tracker.start_doubt:
+            alt = BodyTracker(
+                recording.rig,
+                height,
+                second_start_options(opts),
+                _second_seed(seed),
+                fps,
+                collect_debug,
+            )
+            second = [alt.step(*frame) for frame in head]
+            if second_start_wins(first, second, opts.identity.start_check_margin):
+                tracker, alt, chosen = alt, tracker, second
+            for stage, sec in alt.timers.total.items():  # both starts' time counts
+                tracker.timers.total[stage] += sec
+        for frame, res in zip(head, chosen, strict=True):
+            record(frame[0], res)
+        head.clear()
+
     frames = recording.frames(0, T)
     while True:
         try:
@@ -2059,19 +2121,16 @@ def track_recording(
         done = i + 1
         if progress is not None:
             progress(1)
-        for n, c in res.observed.items():
-            if c is not None:
-                observed[n][i] = tracker.to_world(c)
-        if res.debug is not None:
-            debug.append(res.debug)
-        if res.state is None:
+        if len(head) < check_n:
+            head.append((i, t, left, right))
+            first.append(res)
+            if len(head) == check_n:
+                settle()
+                check_n = 0
             continue
-        states[i] = res.state
-        conf["ess"][i] = res.ess
-        conf["best_loglik"][i] = res.best_loglik
-        for a in ARMS:
-            conf[f"{a}_gradient"][i] = res.arm_gradient[a]
-            valid[a][i] = res.valid[a]
+        record(i, res)
+    if head:  # a recording shorter than the check
+        settle()
     # the outputs, all frames at once, from the states: smoothed offline and
     # zero-phase (the filter's frame-to-frame jitter, without lag) unless off
     S = smooth_runs(states, tracker.opts.filter.smooth_s * fps)
