@@ -78,9 +78,12 @@ def test_a_hand_merged_with_a_board_at_the_start_is_found_by_the_second_start(
     rec = open_recording(folder)
     gt = read_joint_position_csv(folder / "ground_truth.csv")
 
+    starts = []
+
     def right_error(check_s: float) -> np.ndarray:
         opts = TrackerOptions.from_dict({"identity": {"start_check_s": check_s}})
         out = track_recording(rec, opts, seed=0)
+        starts.append(out.demo.meta["start"])
         p = out.positions.points["right_hand"]
         return 1000 * np.linalg.norm(p - gt.points["right_hand"][: len(p)], axis=1)
 
@@ -91,4 +94,5 @@ def test_a_hand_merged_with_a_board_at_the_start_is_found_by_the_second_start(
     assert tracker.start_doubt
     assert np.nanmean(right_error(0.0)[20:]) > 150.0  # the control: no second start
     assert np.nanmean(right_error(1.0)[20:]) < 40.0
+    assert starts == ["first", "second, hands capped (a start hand was merged)"]
     assert TrackerOptions().identity.start_check_s == 1.0

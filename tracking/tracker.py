@@ -2082,11 +2082,13 @@ def track_recording(
     check_n = int(round(opts.identity.start_check_s * fps))
     head: list[tuple[int, float, np.ndarray, np.ndarray]] = []
     first: list[FrameResult] = []
+    start = "first"  # which start the recording was tracked from (demonstration meta)
 
     def settle() -> None:
-        nonlocal tracker
+        nonlocal tracker, start
         chosen = first
         if tracker.start_doubt:
+            start = "first, checked against a second"
             alt = BodyTracker(
                 recording.rig,
                 height,
@@ -2098,6 +2100,7 @@ def track_recording(
             second = [alt.step(*frame) for frame in head]
             if second_start_wins(first, second, opts.identity.start_check_margin):
                 tracker, alt, chosen = alt, tracker, second
+                start = "second, hands capped (a start hand was merged)"
             for stage, sec in alt.timers.total.items():  # both starts' time counts
                 tracker.timers.total[stage] += sec
         for frame, res in zip(head, chosen, strict=True):
@@ -2184,6 +2187,7 @@ def track_recording(
             "layers": opts.filter.layers,
             "frames_tracked": done,
             "ended_early": ended,
+            "start": start,
         },
     )
     positions = JointPositions(time=times, points=world, frame="world", source=src)

@@ -190,10 +190,12 @@ def run(args: argparse.Namespace) -> int:
             results.append(
                 track_one(r, d, p, opts, args.seed, args.max_frames, want_debug, show_progress=True)
             )
-    for (rec_path, frames, valid, ended, _, _), (_, demo_path, pos) in zip(
+    for (rec_path, frames, valid, ended, _, demo), (_, demo_path, pos) in zip(
         results, jobs, strict=True
     ):
         note = f" (video ended early: {ended})" if ended else ""
+        if demo.meta.get("start", "first") != "first":
+            note += f" (start: {demo.meta['start']})"
         extra = f", positions {pos}" if pos is not None else ""
         print(
             f"{rec_path.name}: {frames} frames, {100 * valid:.0f}% valid -> {demo_path}{extra}{note}"
