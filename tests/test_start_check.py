@@ -96,3 +96,22 @@ def test_a_hand_merged_with_a_board_at_the_start_is_found_by_the_second_start(
     assert np.nanmean(right_error(1.0)[20:]) < 40.0
     assert starts == ["first", "second, hands capped (a start hand was merged)"]
     assert TrackerOptions().identity.start_check_s == 1.0
+
+
+def test_the_check_is_reproducible_and_survives_a_recording_shorter_than_it(
+    tmp_path: Path,
+) -> None:
+    """A generator as the seed gives the second start a child of it, so two runs from
+    equal generators agree; a recording that ends within the checked second is still
+    checked, at its end."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(tmp_path / "p02", "pouring", 13, frames=20, demo_no=2, benchmark=True)
+    rec = open_recording(folder)
+    runs = [track_recording(rec, TrackerOptions(), seed=np.random.default_rng(7)) for _ in range(2)]
+    for out in runs:
+        assert out.frames_tracked == 20
+        assert out.demo.meta["start"] != "first"  # checked, though the recording is short
+        assert np.isfinite(out.demo.right.position[SETTLE_FRAMES:]).all()
+    np.testing.assert_array_equal(runs[0].demo.right.position, runs[1].demo.right.position)
+    np.testing.assert_array_equal(runs[0].demo.left.joints, runs[1].demo.left.joints)
