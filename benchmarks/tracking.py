@@ -155,6 +155,7 @@ def score_recording(
         "baseline": base,
         "angles": {k: np.concatenate(v) for k, v in ang.items()},
         "timings": out.timings_s,
+        "start": out.demo.meta.get("start", "first"),
         "wall": wall,
         "base_wall": base_wall,
         "frames": T,
@@ -258,7 +259,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{np.degrees(r['angles']['elbow'].mean()):4.1f} deg)  "
             f"baseline {1000 * b.mean() if len(b) else float('nan'):6.1f} mm "
             f"(cover {r['baseline']['coverage']:.2f}, swaps {r['baseline']['swaps']})  "
-            f"{r['frames'] / r['wall']:.1f} fps",
+            f"{r['frames'] / r['wall']:.1f} fps"
+            + ("" if r["start"] == "first" else f"  (start: {r['start']})"),
             flush=True,
         )
         results.append(r)
@@ -295,6 +297,8 @@ def main(argv: list[str] | None = None) -> int:
     summary = {
         "benchmark": "tracking",
         "recordings": len(results),
+        "starts_checked": sum(r["start"] != "first" for r in results),
+        "starts_second": sum(r["start"].startswith("second") for r in results),
         "frames": n_frames,
         "particles": args.particles,
         "layers": args.layers,
@@ -334,6 +338,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{summary['tracker_body_hand_p95_mm']} mm p95; torso (shoulder midpoint) "
         f"{summary['tracker_torso_mean_mm']} mm, head {summary['tracker_head_mean_mm']} mm mean, "
         f"torso yaw {summary['tracker_torso_yaw_mean_deg']} deg mean"
+    )
+    print(
+        f"starts: {summary['starts_checked']} checked against a second start, "
+        f"{summary['starts_second']} tracked from it (tracking/start_check.py)"
     )
     print(
         f"baseline: hand {summary['baseline_hand_mean_mm']} mm mean, {summary['baseline_hand_p95_mm']} mm p95, "
