@@ -2,7 +2,7 @@
 
 A hand in front of a skin-coloured board or poster at the first frame is one
 blob with it: too large for a hand, its centroid between the two and its
-depth toward the board's (10-25 cm too far on the tuning renders).  Nothing
+depth toward the board's (15-25 cm too far on the tuning renders).  Nothing
 in one frame tells the two apart, and a track that starts on such a blob
 follows it for seconds.  So where the first start took a hand larger than
 ``identity.start_check_radius_h``, the first ``start_check_s`` s are tracked
