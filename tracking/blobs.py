@@ -405,6 +405,7 @@ def hands_for_head(
     A hand's radius lies within ``HAND_RADIUS_H``, capped at ``max_radius_h``.
     """
     hp = obs.points[head]
+    lo, hi = HAND_RADIUS_H[0], min(HAND_RADIUS_H[1], max_radius_h)
     result = {"head": head}
     taken = {head}
     for name, sign in (("left", 1.0), ("right", -1.0)):
@@ -414,7 +415,6 @@ def hands_for_head(
         best, best_area = -1, 0.0
         for k in range(len(obs)):
             p = obs.points[k]
-            lo, hi = HAND_RADIUS_H[0], min(HAND_RADIUS_H[1], max_radius_h)
             if k in taken or not (lo * H <= obs.radius_m[k] <= hi * H):
                 continue
             if obs.elongation[k] > max_elongation or p[2] > hp[2] + 0.25:

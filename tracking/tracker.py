@@ -1021,8 +1021,7 @@ class BodyTracker:
             area = np.pi * (0.06 * H * f / at[2]) ** 2  # a head-sized disc, as seen
             whole = whole.concat(self._layer_pieces([at], [area]))
             k, cut = len(whole) - 1, frozenset({"head"})
-        found = hands_for_head(whole, k, H, io.max_hand_elongation, io.start_hand_radius_h)
-        return whole, found, cut, best.origin
+        return whole, self._hands_for_head(whole, k), cut, best.origin
 
     def _colour_look(self, masks, images) -> tuple[StereoBlobs, dict[str, int]] | None:
         """Head and hands in the masks split by colour, the colour with the most hands.
@@ -1086,11 +1085,7 @@ class BodyTracker:
         window = self._depth_window(float(head_pair.points[0, 2]))
         whole = self._stereo(bl, br, self._greys, masks, None, window)
         obs = whole.concat(head_pair)
-        io = self.opts.identity
-        hands = hands_for_head(
-            obs, len(whole), self.body.height_m, io.max_hand_elongation, io.start_hand_radius_h
-        )
-        return obs, hands
+        return obs, self._hands_for_head(obs, len(whole))
 
     def _hands_in_person_skin(
         self,
@@ -1117,13 +1112,7 @@ class BodyTracker:
         head = obs.subset(np.arange(len(obs)) == assignment["head"])
         window = self._depth_window(float(head.points[0, 2]))
         pairs = self._stereo(*person_blobs, self._greys, person_masks, None, window)
-        found = hands_for_head(
-            pairs.concat(head),
-            len(pairs),
-            self.body.height_m,
-            o.identity.max_hand_elongation,
-            o.identity.start_hand_radius_h,
-        )
+        found = self._hands_for_head(pairs.concat(head), len(pairs))
         taken = [obs.points[assignment[a]] for a in ARMS if a in assignment and a not in missing]
         new = {}
         for arm in missing:
@@ -1143,6 +1132,12 @@ class BodyTracker:
         for j, arm in enumerate(new):
             assignment[arm] = len(obs) + j
         return obs.concat(pairs.subset(keep)), assignment
+
+    def _hands_for_head(self, obs: StereoBlobs, head: int) -> dict[str, int]:
+        """The head plus the hands that fit it, as a start takes them (``start_hand_radius_h``)."""
+        io = self.opts.identity
+        H = self.body.height_m
+        return hands_for_head(obs, head, H, io.max_hand_elongation, io.start_hand_radius_h)
 
     def _first_look(self, bl, br, masks, obs, so=None) -> tuple[StereoBlobs, dict[str, int]]:
         """Head and hands with no history; paired again where the head says the person is."""
@@ -1778,8 +1773,9 @@ class BodyTracker:
             index, t, estimate, observed, grads, ess, best, (bl, br), obs, masks, hands_particles
         )
         if fo.shoulder_yaw:
+            t1 = _time.perf_counter()  # the result's assembly is no stage's
             self._measure_shoulder_yaw((left, right), estimate)
-            t1 = self.timers.add("cues", t1)
+            self.timers.add("cues", t1)
         return result
 
     def _learn_person_skin(self, left: np.ndarray, mask: np.ndarray) -> SkinOptions:
@@ -2106,6 +2102,7 @@ def track_recording(
         for frame, res in zip(head, chosen, strict=True):
             record(frame[0], res)
         head.clear()
+        first.clear()
 
     frames = recording.frames(0, T)
     while True:
