@@ -3,6 +3,8 @@
 Every field has a default that works on the shipped 640x480 ARMAR-III rig;
 ``TrackerOptions.from_dict`` builds the whole set from a ``[tracking]``
 config table (unknown keys are rejected by :func:`bimimic.config.section`).
+Pixel sizes are given for a 640-px-wide image: the tracker scales them to
+its rig's images (:meth:`TrackerOptions.scaled_to_width`).
 """
 
 from __future__ import annotations
@@ -410,6 +412,28 @@ class FilterOptions:
             raise ValueError(f"sleeve_threshold must be > 0, got {self.sleeve_threshold!r}")
 
 
+#: the image width (px) that every pixel option is given for
+PIXEL_OPTIONS_WIDTH = 640
+#: pixel options by section: lengths scale with the image width, areas with its square
+PIXEL_LENGTHS: dict[str, tuple[str, ...]] = {
+    "skin": ("open_kernel", "close_kernel", "person_grow_px"),
+    "stereo": ("max_epipolar_px", "refine_search_px", "refine_rows_px"),
+    "gradient": ("dilate", "blur"),
+    "likelihood": ("region_sigma_px", "region_cap_px"),
+}
+PIXEL_AREAS: dict[str, tuple[str, ...]] = {
+    "skin": ("min_area", "max_area"),
+    "stereo": ("one_view_min_area_px",),
+}
+
+
+def _scaled(value: int | float, factor: float) -> int | float:
+    """A pixel size times ``factor``; an int stays an int, at least 1 unless it was 0 (off)."""
+    if isinstance(value, int):
+        return 0 if value == 0 else max(1, int(value * factor + 0.5))
+    return float(value) * factor
+
+
 @dataclass
 class TrackerOptions:
     """All tracker options."""
@@ -439,6 +463,26 @@ class TrackerOptions:
                 _check_type(key, name, getattr(sub, name), value)
             kwargs[key] = dataclasses.replace(sub, **table)
         return cls(**kwargs)
+
+    def scaled_to_width(self, width: int) -> TrackerOptions:
+        """These options with their pixel sizes (given at 640 px) scaled to ``width`` px images.
+
+        A 320x240 rig sees everything at half the pixels: a 5 px opening
+        would erase its hands' fingers and a 20 px epipolar band admit
+        mismatches twice as far off.  Metric options are left alone.
+        """
+        factor = float(width) / PIXEL_OPTIONS_WIDTH
+        if not factor > 0:
+            raise ValueError(f"image width must be > 0, got {width!r}")
+        if factor == 1.0:
+            return self
+        sections = {}
+        for power, table in ((1, PIXEL_LENGTHS), (2, PIXEL_AREAS)):
+            for section, names in table.items():
+                sub = sections.get(section, getattr(self, section))
+                changes = {n: _scaled(getattr(sub, n), factor**power) for n in names}
+                sections[section] = dataclasses.replace(sub, **changes)
+        return dataclasses.replace(self, **sections)
 
 
 def _check_type(section: str, name: str, default: Any, value: Any) -> None:

@@ -52,7 +52,7 @@ from bimimic.tracking.likelihood import (
     partitioned_log_likelihood,
 )
 from bimimic.tracking.merged import inscribed_discs, split_touching
-from bimimic.tracking.options import SkinOptions, TrackerOptions
+from bimimic.tracking.options import PIXEL_OPTIONS_WIDTH, SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
 from bimimic.tracking.region import hand_on_skin, region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
@@ -68,7 +68,8 @@ from bimimic.tracking.smoothing import smooth_runs
 from bimimic.tracking.start_check import second_start_options, second_start_wins
 from bimimic.tracking.torso_fit import OutlineModel, blurred, fit_torso
 
-#: px: the smallest blob cut apart at initialisation (a head at 4 m is ~2000 px)
+#: px (all pixel constants here are at 640 px wide, scaled by ``BodyTracker._px``):
+#: the smallest blob cut apart at initialisation (a head at 4 m is ~2000 px)
 _SPLIT_MIN_AREA = 1500.0
 #: a blob this large (px of a 640 x 480 image, scaled with the image's area) may hold a
 #: person in skin-coloured clothes (a face at 1.2 m: ~6000)
@@ -229,7 +230,11 @@ class BodyTracker:
     ) -> None:
         from bimimic.tracking.body.model import build_body_model
 
-        self.opts = options or TrackerOptions()
+        #: the options as given (pixel sizes at 640 px), and as used on this rig's images
+        self.options = options or TrackerOptions()
+        self.opts = self.options.scaled_to_width(rig.left.width)
+        #: this rig's pixels per pixel of a 640-px-wide image, for the pixel constants here
+        self._px = rig.left.width / PIXEL_OPTIONS_WIDTH
         self.rig = rig
         self.track_rig = rig.in_left_frame()
         # tracking (left camera) frame -> world: x_w = R_l^T (x - t_l)
@@ -512,6 +517,7 @@ class BodyTracker:
                 focal * radius / A[:, 2],
                 self._sleeve[arm],
                 fo.sleeve_threshold,
+                max_shift_px=2.5 * self._px,
             )
             if found is None:
                 return
@@ -815,7 +821,9 @@ class BodyTracker:
             depths = (max(min(zs) - 0.2, 0.3), min(max(zs) + 0.2, far - 0.05))
             # most of a hand's pixels: a few on a stripe or the face's rim that
             # happen to match nearer are no hand
-            min_px = max(20, int(0.3 * min(self.ids.tracks[a].area for a in group)))
+            min_px = max(
+                int(20 * self._px**2), int(0.3 * min(self.ids.tracks[a].area for a in group))
+            )
             found = nearer_layer(
                 self.track_rig,
                 self._greys,
@@ -882,7 +890,7 @@ class BodyTracker:
                     continue
                 (u, v), r = disc
                 box = (int(u - r), int(v - r), int(u + r) + 1, int(v + r) + 1)
-                min_px = max(20, int(0.3 * track.area))
+                min_px = max(int(20 * self._px**2), int(0.3 * track.area))
                 x0, y0, x1, y1 = max(box[0], 0), max(box[1], 0), min(box[2], w), min(box[3], h)
                 if x1 <= x0 or y1 <= y0 or static[y0:y1, x0:x1].sum() < min_px:
                     continue
@@ -899,7 +907,9 @@ class BodyTracker:
             # seen nearer: the region of background skin often holds only part of
             # the hand (seed 15 unscrewing_04: 443-455 px of it at frames 1-12,
             # where 30 % asked for 781, and the hand stayed unseen until frame 13)
-            min_px = max(20, int(0.15 * L["hand"] * 2 * L["hand_radius"] * (f / z) ** 2))
+            min_px = max(
+                int(20 * self._px**2), int(0.15 * L["hand"] * 2 * L["hand_radius"] * (f / z) ** 2)
+            )
             n, _, stats, _ = components(static[y0:y1, x0:x1].astype(np.uint8))
             for bx, by, bw, bh, area in stats[1:]:
                 if area >= min_px:
@@ -957,7 +967,7 @@ class BodyTracker:
         found = None if cut is None else self._head_in(bl, br, masks, cut, io.head_radius_h)
         if found is None and io.disc_at_start and not sized:
             # no cut gave a face: the face as the merged blob's roundest part
-            discs = tuple(inscribed_discs(m, _SPLIT_MIN_AREA) for m in masks)
+            discs = tuple(inscribed_discs(m, _SPLIT_MIN_AREA * self._px**2) for m in masks)
             found = self._head_in(bl, br, masks, discs, io.disc_radius_h)
         return (obs, assignment, none) if found is None else (*found, frozenset({"head"}))
 
@@ -979,7 +989,7 @@ class BodyTracker:
         """
         io = self.opts.identity
         H = self.body.height_m
-        coarse = blurred(grads, _FIT_BLUR_PX)
+        coarse = blurred(grads, _FIT_BLUR_PX * self._px)
 
         def fit(p: np.ndarray):
             return fit_torso(self.outline, self.views, grads, coarse, p - self.head_at)
@@ -1173,7 +1183,13 @@ class BodyTracker:
         """Both masks with every large blob of 2-3 distance-transform cores cut (None: no cut)."""
         cut = [
             split_touching(
-                m, (0, 0, m.shape[1], m.shape[0]), _SPLIT_MIN_AREA, _START_FRACTIONS, 0.03, 3, 100
+                m,
+                (0, 0, m.shape[1], m.shape[0]),
+                _SPLIT_MIN_AREA * self._px**2,
+                _START_FRACTIONS,
+                0.03,
+                3,
+                int(100 * self._px**2),
             )
             for m in masks
         ]
@@ -1429,7 +1445,9 @@ class BodyTracker:
         """Per camera, the image box where the skin-region cue can be asked (None: all)."""
         if pred is None:
             return [None, None]
-        margin = self.opts.likelihood.region_cap_px + 120.0  # the particles' spread and more
+        margin = (
+            self.opts.likelihood.region_cap_px + 120.0 * self._px
+        )  # the particles' spread and more
         out = []
         for view in self.views:
             X = np.stack([pred["left_hand"][0], pred["right_hand"][0]])
@@ -2074,7 +2092,7 @@ def track_recording(
             valid[a][i] = res.valid[a]
 
     # the first start_check_s s are kept for a second start (tracking.start_check)
-    opts = tracker.opts
+    opts = tracker.options  # as given: the second tracker scales its pixel sizes itself
     check_n = int(round(opts.identity.start_check_s * fps))
     head: list[tuple[int, float, np.ndarray, np.ndarray]] = []
     first: list[FrameResult] = []
