@@ -74,6 +74,10 @@ class SynthOptions:
     p_hard: float = 0.35  # share of hard demonstrations when hard is None
     lens: str = "6mm"  # the ARMAR-III head's "6mm" (default) or wide-angle "4mm" lenses
     shutter: float = 0.0  # exposure time / frame interval; > 0 renders motion blur
+    #: std of a person's own build: factors 1 +- this on Winter's upper arm,
+    #: forearm, hand and shoulder width (clipped at 2.5 std), which the
+    #: tracker, given only the height, does not know (0: Winter's person)
+    proportions_sd: float = 0.0
 
 
 @dataclass
@@ -109,6 +113,7 @@ class SynthDemo:
     conditions: Conditions
     appearance: Appearance
     options: SynthOptions = field(default_factory=SynthOptions)
+    proportions: dict[str, float] = field(default_factory=dict)  # build_body_model's
 
     @property
     def time(self) -> np.ndarray:
@@ -278,6 +283,27 @@ def lens_rig(lens: str) -> StereoRig:
     return default_rig() if lens == "6mm" else armar_wide_rig()
 
 
+#: the segments whose length ``SynthOptions.proportions_sd`` varies
+PROPORTION_KEYS: tuple[str, ...] = ("upper_arm", "forearm", "hand", "shoulder_width")
+
+
+def draw_proportions(seed: int, task: str, demo: int, sd: float) -> dict[str, float]:
+    """A person's own build: factors on :data:`PROPORTION_KEYS` ({} for ``sd`` 0).
+
+    Drawn from a stream of their own, so that every other draw of the
+    demonstration is the same with and without them.
+    """
+    if not 0.0 <= sd <= 0.2:
+        raise ValueError(f"proportions_sd must lie in [0, 0.2], got {sd}")
+    if sd == 0.0:
+        return {}
+    rng = np.random.default_rng(
+        np.random.SeedSequence([int(seed), TASKS.index(task), int(demo), 1])
+    )
+    z = np.clip(rng.standard_normal(len(PROPORTION_KEYS)), -2.5, 2.5)
+    return {k: round(float(1.0 + sd * v), 4) for k, v in zip(PROPORTION_KEYS, z, strict=True)}
+
+
 def demo_rng(seed: int, task: str, demo: int) -> np.random.Generator:
     """The generator of demonstration ``demo`` (1-based) of ``task`` under ``seed``."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), TASKS.index(task), int(demo)]))
@@ -316,7 +342,8 @@ def make_demo(
         close=cond.close,
         duration_s=duration,
     )
-    body = build_body_model(cond.height_m)
+    proportions = draw_proportions(seed, task, demo, opt.proportions_sd)
+    body = build_body_model(cond.height_m, proportions)
     q, err = solve_joints(body, traj)
     poses = forward_kinematics(body, q)
     # objects follow the hands the body really reaches (the FK), not the targets
@@ -343,6 +370,7 @@ def make_demo(
         conditions=cond,
         appearance=Appearance.sample(rng),
         options=opt,
+        proportions=proportions,
     )
 
 
@@ -472,6 +500,8 @@ def recording_meta(demo: SynthDemo) -> dict[str, object]:
             "hair_bgr": list(demo.appearance.hair),
             "sleeves_bgr": list(demo.appearance.arms),
         },
+        # only where the person's build differs from Winter's, which the tracker assumes
+        **({"proportions": dict(demo.proportions)} if demo.proportions else {}),
     }
 
 

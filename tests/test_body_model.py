@@ -42,6 +42,25 @@ def test_segment_lengths_follow_winter(height: float) -> None:
     assert p["head"][0, 2] + body.lengths["head_radius"] <= (1 - 0.818) * height + 1e-12
 
 
+def test_proportions_scale_their_segments_only() -> None:
+    winter = build_body_model(1.7)
+    own = build_body_model(1.7, {"forearm": 0.95, "shoulder_width": 1.04})
+    assert own.lengths["forearm"] == pytest.approx(0.95 * winter.lengths["forearm"])
+    assert own.lengths["upper_arm"] == winter.lengths["upper_arm"]
+    p, w = (forward_kinematics(b, np.zeros(18)).points for b in (own, winter))
+    np.testing.assert_allclose(
+        np.linalg.norm(p["left_wrist"] - p["left_elbow"]), 0.95 * 0.146 * 1.7
+    )
+    np.testing.assert_allclose(
+        np.linalg.norm(p["left_shoulder"] - p["right_shoulder"]), 1.04 * 0.259 * 1.7
+    )
+    np.testing.assert_allclose(p["head"], w["head"])
+    with pytest.raises(ValueError, match="unknown body proportions"):
+        build_body_model(1.7, {"shin": 1.1})
+    with pytest.raises(ValueError, match=r"\[0.5, 1.5\]"):
+        build_body_model(1.7, {"forearm": 2.0})
+
+
 def test_bad_height_is_rejected() -> None:
     with pytest.raises(ValueError):
         build_body_model(0.2)

@@ -14,7 +14,13 @@ from bimimic.calibration.rig import project
 from bimimic.capture.recording import open_recording
 from bimimic.cli import main
 from bimimic.datasets.scene import skin_mask
-from bimimic.datasets.synth import SceneBuilder, SynthOptions, make_demo, synth_dataset
+from bimimic.datasets.synth import (
+    PROPORTION_KEYS,
+    SceneBuilder,
+    SynthOptions,
+    make_demo,
+    synth_dataset,
+)
 from bimimic.datasets.tasks import TASKS
 from bimimic.demonstration import ARM_JOINT_NAMES, ARMS
 from bimimic.motion_csv import read_hand_pose_csv, read_joint_position_csv
@@ -195,6 +201,36 @@ def test_same_seed_gives_identical_ground_truth_and_another_seed_does_not(tmp_pa
     assert read_calibration(a[0] / "calibration.yml").left.size == (320, 240)
 
 
+def test_a_persons_own_build_changes_the_body_and_nothing_else(tmp_path):
+    plain = make_demo("pouring", 5, 2, SynthOptions(frames=6))
+    own = make_demo("pouring", 5, 2, SynthOptions(frames=6, proportions_sd=0.05))
+    assert plain.proportions == {} and set(own.proportions) == set(PROPORTION_KEYS)
+    assert all(0.875 <= v <= 1.125 for v in own.proportions.values())
+    assert (
+        own.proportions != make_demo("pouring", 5, 3, SynthOptions(proportions_sd=0.05)).proportions
+    )
+    for key, f in own.proportions.items():
+        assert own.body.lengths[key] == pytest.approx(f * plain.body.lengths[key])
+    # every other draw is the same: the task's motion, the conditions, the look
+    np.testing.assert_array_equal(own.trajectory.time, plain.trajectory.time)
+    for arm in ARMS:
+        np.testing.assert_array_equal(own.trajectory.position[arm], plain.trajectory.position[arm])
+    assert own.conditions.height_m == plain.conditions.height_m
+    assert own.appearance == plain.appearance
+    # recorded only where the build differs from Winter's
+    a = synth_dataset("pouring", 1, 5, tmp_path / "a", SynthOptions(frames=3), progress=False)
+    b = synth_dataset(
+        "pouring", 1, 5, tmp_path / "b", SynthOptions(frames=3, proportions_sd=0.05), progress=False
+    )
+    assert "proportions" not in tomllib.loads((a[0] / "recording.toml").read_text())
+    meta = tomllib.loads((b[0] / "recording.toml").read_text())
+    assert meta["proportions"] == pytest.approx(
+        make_demo("pouring", 5, 1, SynthOptions(proportions_sd=0.05)).proportions
+    )
+    with pytest.raises(ValueError, match="proportions_sd"):
+        make_demo("pouring", 5, 1, SynthOptions(proportions_sd=0.5))
+
+
 def test_every_pouring_demonstration_keeps_the_precedence_in_its_joint_ground_truth():
     """Table 1 from the ground truth alone: the glass settles before the left forearm pronates."""
     for k in range(1, 5):
@@ -255,6 +291,7 @@ def test_cli_writes_n_recordings_and_rejects_bad_input(tmp_path, capsys):
     assert main(["synth", "pouring", "-n", "1", "-o", str(blocker), "--quiet"]) == 2
     assert str(blocker) in capsys.readouterr().err
     assert main(["synth", "pouring", "-n", "1", "-o", str(out), "--shutter", "1.5"]) == 2
+    assert main(["synth", "pouring", "-n", "1", "-o", str(out), "--proportions", "0.3"]) == 2
 
 
 def test_wide_angle_lenses_bring_the_person_closer_and_keep_every_joint_in_view():

@@ -72,6 +72,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         help="exposure time as a fraction of the frame interval (0-1); > 0 adds motion blur",
     )
+    parser.add_argument(
+        "--proportions",
+        type=float,
+        default=0.0,
+        metavar="SD",
+        help="std of the person's own build: factors 1 +- SD on the upper arm, forearm, "
+        "hand and shoulder width (0-0.2; 0: Winter's ratios, which the tracker assumes)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -93,9 +101,12 @@ def run(args: argparse.Namespace) -> int:
         scale=args.scale,
         lens=args.lens,
         shutter=args.shutter,
+        proportions_sd=args.proportions,
     )
     if not 0.0 <= args.shutter <= 1.0:
         raise InputError(f"--shutter must lie in [0, 1], got {args.shutter}")
+    if not 0.0 <= args.proportions <= 0.2:
+        raise InputError(f"--proportions must lie in [0, 0.2], got {args.proportions}")
     if args.frames is not None and args.frames < 2:
         raise InputError(f"--frames must be at least 2, got {args.frames}")
     folders = synth_dataset(args.task, args.n, args.seed, out, options, progress=not args.quiet)

@@ -16,6 +16,7 @@ Every frame, sign and source is documented in ``docs/BODY_MODEL.md``.  In short:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -170,12 +171,26 @@ def mirror_axis(axis: np.ndarray) -> np.ndarray:
     return -(MIRROR @ axis) + 0.0  # + 0.0 turns -0.0 into 0.0 (tidy URDF)
 
 
-def build_body_model(height_m: float = 1.75) -> BodyModel:
-    """Build the 18-DOF body model of Sec. 3 scaled by Winter's ratios to ``height_m``."""
+def build_body_model(
+    height_m: float = 1.75, proportions: Mapping[str, float] | None = None
+) -> BodyModel:
+    """Build the 18-DOF body model of Sec. 3 scaled by Winter's ratios to ``height_m``.
+
+    ``proportions``: factors on some of :data:`RATIOS` (1 = Winter's), a
+    person's own build, e.g. ``{"forearm": 0.95}``; the synthetic generator's
+    people can differ from the model that the tracker builds from the height.
+    """
     if not np.isfinite(height_m) or not 0.5 <= height_m <= 2.5:
         raise ValueError(f"body height must be between 0.5 and 2.5 m, got {height_m}")
+    factors = dict(proportions or {})
+    unknown = sorted(set(factors) - set(RATIOS))
+    if unknown:
+        raise ValueError(f"unknown body proportions {unknown}; known: {sorted(RATIOS)}")
+    bad = {k: v for k, v in factors.items() if not 0.5 <= v <= 1.5}
+    if bad:
+        raise ValueError(f"body proportion factors must lie in [0.5, 1.5], got {bad}")
     H = float(height_m)
-    L = {k: v * H for k, v in RATIOS.items()}
+    L = {k: v * H * factors.get(k, 1.0) for k, v in RATIOS.items()}
     half = L["shoulder_width"] / 2.0
     L["shoulder_half_width"] = half
     L["sc_offset"] = half - L["clavicle"]
