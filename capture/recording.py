@@ -7,7 +7,9 @@ A recording folder (INTERFACES.md "Stereo recording folder") holds
   by side);
 - ``calibration.yml`` / ``.yaml`` (OpenCV) or ``calibration.txt`` (IVT);
 - optional ``recording.toml``: ``fps`` (default 30.0), ``body_height_m``
-  (default 1.75), ``task``, ``demo``, and any other keys, kept in ``meta``;
+  (default 1.75), ``task``, ``demo``, an optional ``[body]`` table of the
+  demonstrator's measured segment lengths (:data:`BODY_LENGTH_KEYS`, metres),
+  and any other keys, kept in ``meta``;
 - optional ``timestamps.csv`` / ``timestamps.txt``: one time (s) per frame,
   strictly increasing; otherwise the time of frame i is i / fps.
 """
@@ -139,6 +141,11 @@ def read_timestamps(path: str | Path) -> np.ndarray:
     return t
 
 
+#: ``[body]`` keys of recording.toml: the demonstrator's measured lengths (m), for
+#: the body model in place of Winter's ratios of the height (``tracking.body.model``)
+BODY_LENGTH_KEYS: tuple[str, ...] = ("upper_arm_m", "forearm_m", "hand_m", "shoulder_width_m")
+
+
 def read_recording_toml(path: str | Path) -> dict[str, Any]:
     """``recording.toml`` -> meta dict with ``fps`` and ``body_height_m`` checked."""
     path = Path(path)
@@ -153,6 +160,19 @@ def read_recording_toml(path: str | Path) -> dict[str, Any]:
             if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi:
                 raise InputError(f"{key} must be a number in {lo}..{hi}, got {v!r}", path)
             meta[key] = float(v)
+    if "body" in meta:
+        body = meta["body"]
+        if not isinstance(body, dict):
+            raise InputError(f"[body] must be a table of lengths, got {body!r}", path)
+        unknown = sorted(set(body) - set(BODY_LENGTH_KEYS))
+        if unknown:
+            raise InputError(
+                f"[body] unknown keys {unknown}; known: {list(BODY_LENGTH_KEYS)}", path
+            )
+        for key, v in body.items():
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0.02 <= v <= 1.0:
+                raise InputError(f"[body] {key} must be a length in 0.02..1.0 m, got {v!r}", path)
+        meta["body"] = {k: float(v) for k, v in body.items()}
     return meta
 
 

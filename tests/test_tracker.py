@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -756,3 +757,72 @@ def test_a_turned_body_is_turned_by_its_shoulders_depth(tmp_path: Path) -> None:
     assert late_yaw_error(False, 0) > 10.0  # the control: facing the cameras
     assert max(late_yaw_error(True, s) for s in (0, 1)) < 4.0
     assert TrackerOptions().filter.shoulder_yaw
+
+
+def test_a_measured_build_in_recording_toml_gives_the_persons_angles(tmp_path: Path) -> None:
+    """Synthesis seed 7006, pouring no. 2, whose person has an upper arm 0.90 and shoulders
+    0.93 times Winter's (``bimimic synth --proportions 0.05``; docs/TRACKING.md "A person's
+    own build").  From the height alone the tracker reaches the same hands with other
+    angles: 12.3 deg mean over theta3..theta6 of both arms (150 frames, tracker seed 0).
+    With the measured lengths in recording.toml's ``[body]``: 6.7 deg."""
+    import tomllib
+
+    from bimimic.capture.recording import open_recording
+    from bimimic.tracking.body.model import LENGTH_RATIOS, RATIOS
+
+    folder = make_recording(
+        tmp_path / "p02",
+        "pouring",
+        7006,
+        frames=150,
+        demo_no=2,
+        benchmark=True,
+        proportions_sd=0.05,
+    )
+    meta = tomllib.loads((folder / "recording.toml").read_text())
+    H, own = meta["body_height_m"], meta["proportions"]
+    _, gb = truth(folder)
+
+    def mean_angle_error(out) -> float:
+        errors = []
+        for arm in ("left", "right"):
+            names = list(gb.arm(arm).joint_names)
+            true = gb.arm(arm).joints[:150, [names.index(n) for n in ARM_STATE_JOINTS]]
+            errors.append(np.abs(out.demo.arm(arm).joints - true))
+        return float(np.degrees(np.nanmean(np.concatenate(errors))))
+
+    plain = track_recording(open_recording(folder), seed=0)
+    assert "body_proportions" not in plain.demo.meta
+    # what a user writes after measuring the demonstrator
+    lengths = {k: RATIOS[r] * H * own[r] for k, r in LENGTH_RATIOS.items()}
+    with open(folder / "recording.toml", "a") as fh:
+        fh.write("\n[body]\n" + "".join(f"{k} = {v}\n" for k, v in lengths.items()))
+    measured = track_recording(open_recording(folder), seed=0)
+    assert measured.demo.meta["body_proportions"] == pytest.approx(own)
+    assert mean_angle_error(plain) > 10.0
+    assert mean_angle_error(measured) < 0.7 * mean_angle_error(plain)
+
+
+def test_bad_body_lengths_name_recording_toml(rec_folder: Path, tmp_path: Path) -> None:
+    from bimimic.capture.recording import open_recording
+
+    for body, words in (
+        ("shin_m = 0.4", "[body] unknown keys ['shin_m']"),
+        ("forearm_m = -0.2", "[body] forearm_m must be a length in 0.02..1.0 m"),
+        ('forearm_m = "long"', "[body] forearm_m must be a length"),
+    ):
+        folder = tmp_path / f"bad{len(words)}"
+        shutil.copytree(rec_folder, folder)
+        with open(folder / "recording.toml", "a") as fh:
+            fh.write(f"\n[body]\n{body}\n")
+        with pytest.raises(InputError, match=re.escape(words)) as err:
+            open_recording(folder)
+        assert "recording.toml" in str(err.value)
+    # a length that is no person's at this height: an error before any frame is tracked
+    folder = tmp_path / "giant"
+    shutil.copytree(rec_folder, folder)
+    with open(folder / "recording.toml", "a") as fh:
+        fh.write("\n[body]\nupper_arm_m = 0.95\n")
+    with pytest.raises(InputError, match=r"times Winter's") as err:
+        track_recording(open_recording(folder), FAST, seed=0)
+    assert "recording.toml" in str(err.value)

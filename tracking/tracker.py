@@ -15,8 +15,9 @@ theta2 and theta7..theta9 stay at the body model's neutral value 0.
 from __future__ import annotations
 
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -227,7 +228,10 @@ class BodyTracker:
         fps: float = 30.0,
         collect_debug: bool = False,
         collect_masks: bool = False,
+        proportions: Mapping[str, float] | None = None,
     ) -> None:
+        """``proportions``: the person's own build as factors on Winter's ratios
+        (``body.model.build_body_model``; from recording.toml's ``[body]`` lengths)."""
         from bimimic.tracking.body.model import build_body_model
 
         #: the options as given (pixel sizes at 640 px), and as used on this rig's images
@@ -243,7 +247,7 @@ class BodyTracker:
             ViewGeometry.of(cam, np.eye(3), np.zeros(3))
             for cam in (self.track_rig.left, self.track_rig.right)
         ]
-        self.body = build_body_model(body_height_m)
+        self.body = build_body_model(body_height_m, proportions)
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.dt = 1.0 / fps
         self.collect_debug = collect_debug or collect_masks
@@ -2042,6 +2046,25 @@ def _second_seed(seed: int | np.random.Generator | None) -> int | np.random.Gene
     return seed.spawn(1)[0] if isinstance(seed, np.random.Generator) else seed
 
 
+def _recorded_build(recording, height: float) -> dict[str, float] | None:
+    """recording.toml's ``[body]`` lengths as factors on Winter's ratios (None: none given)."""
+    from bimimic.errors import InputError
+    from bimimic.tracking.body.model import proportions_from_lengths
+
+    lengths = (getattr(recording, "meta", None) or {}).get("body")
+    if not lengths:
+        return None
+    factors = proportions_from_lengths(height, lengths)
+    odd = {k: round(v, 2) for k, v in factors.items() if not 0.5 <= v <= 1.5}
+    if odd:
+        raise InputError(
+            f"[body] lengths {dict(lengths)} are {odd} times Winter's for body_height_m "
+            f"{height} (0.5-1.5 expected)",
+            Path(str(getattr(recording, "source", ""))) / "recording.toml",
+        )
+    return factors
+
+
 def track_recording(
     recording,
     options: TrackerOptions | None = None,
@@ -2063,7 +2086,10 @@ def track_recording(
     meta = dict(getattr(recording, "meta", {}) or {})
     height = float(meta.get("body_height_m", 1.75))
     fps = float(getattr(recording, "fps", 30.0))
-    tracker = BodyTracker(recording.rig, height, options, seed, fps, collect_debug)
+    proportions = _recorded_build(recording, height)
+    tracker = BodyTracker(
+        recording.rig, height, options, seed, fps, collect_debug, proportions=proportions
+    )
     T = recording.n_frames if max_frames is None else min(recording.n_frames, max_frames)
     times = np.asarray(recording.timestamps[:T], np.float64)
     valid = {a: np.zeros(T, bool) for a in ARMS}
@@ -2110,6 +2136,7 @@ def track_recording(
                 _second_seed(seed),
                 fps,
                 collect_debug,
+                proportions=proportions,
             )
             second = [alt.step(*frame) for frame in head]
             if second_start_wins(first, second, opts.identity.start_check_margin):
@@ -2203,6 +2230,8 @@ def track_recording(
             "frames_tracked": done,
             "ended_early": ended,
             "start": start,
+            # the person's own build, where recording.toml's [body] gave it
+            **({"body_proportions": proportions} if proportions else {}),
         },
     )
     positions = JointPositions(time=times, points=world, frame="world", source=src)

@@ -171,6 +171,26 @@ def mirror_axis(axis: np.ndarray) -> np.ndarray:
     return -(MIRROR @ axis) + 0.0  # + 0.0 turns -0.0 into 0.0 (tidy URDF)
 
 
+#: recording.toml's ``[body]`` lengths (m) -> the ratios they replace
+LENGTH_RATIOS: dict[str, str] = {
+    "upper_arm_m": "upper_arm",
+    "forearm_m": "forearm",
+    "hand_m": "hand",
+    "shoulder_width_m": "shoulder_width",
+}
+
+
+def proportions_from_lengths(height_m: float, lengths: Mapping[str, float]) -> dict[str, float]:
+    """Measured segment lengths (m, :data:`LENGTH_RATIOS`' keys) as factors on Winter's ratios."""
+    unknown = sorted(set(lengths) - set(LENGTH_RATIOS))
+    if unknown:
+        raise ValueError(f"unknown body lengths {unknown}; known: {sorted(LENGTH_RATIOS)}")
+    return {
+        LENGTH_RATIOS[k]: float(v) / (RATIOS[LENGTH_RATIOS[k]] * float(height_m))
+        for k, v in lengths.items()
+    }
+
+
 def build_body_model(
     height_m: float = 1.75, proportions: Mapping[str, float] | None = None
 ) -> BodyModel:
