@@ -122,9 +122,23 @@ def components(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarra
 
 
 def find_blobs(mask: np.ndarray, opts: SkinOptions | None = None) -> Blobs:
-    """Connected components of a mask within the size limits, largest first."""
+    """Connected components of a mask within the size limits, largest first.
+
+    Labelled inside the bounding box of the mask's pixels (a third of a
+    640x480 frame at the median once the static skin is gone: 0.53 against
+    1.35 ms; ``benchmarks/skin_components.py``), the same components.
+    """
     opts = opts or SkinOptions()
-    n, _, stats, cents = components(mask)
+    x0, y0, w, h = cv2.boundingRect(mask)
+    if w == 0:  # no skin at all
+        return Blobs(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 4), np.int32))
+    n, _, stats, cents = components(mask[y0 : y0 + h, x0 : x0 + w])
+    stats[1:, cv2.CC_STAT_LEFT] += x0
+    stats[1:, cv2.CC_STAT_TOP] += y0
+    # OpenCV's centroid is (sum of coordinates) / area: the full image's sums,
+    # recovered exactly, keep the centroids bit for bit those of the whole mask
+    area = stats[1:, cv2.CC_STAT_AREA, None].astype(np.float64)
+    cents[1:] = (np.rint(cents[1:] * area) + area * np.array([x0, y0], np.float64)) / area
     areas = stats[1:, cv2.CC_STAT_AREA]
     keep = np.flatnonzero((areas >= opts.min_area) & (areas <= opts.max_area)) + 1
     keep = keep[np.argsort(-stats[keep, cv2.CC_STAT_AREA], kind="stable")][: opts.max_blobs]
