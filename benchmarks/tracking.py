@@ -19,7 +19,10 @@ The recordings keep the tasks' natural speed (hands at most ~0.75 m/s);
 ``--frames F`` tracks only the first F frames of each (0: all).
 
 Usage: ``python benchmarks/tracking.py [--frames 120] [--demos 5] [--seed 1000]
-[--particles 200] [--layers 3] [--tasks pouring ...] [--data DIR] [-j JOBS]``.
+[--particles 200] [--layers 3] [--tasks pouring ...] [--data DIR] [-j JOBS]
+[--synth JSON]``; ``--synth`` makes the recordings under other conditions
+(``{"scale": 0.5}``: 320x240, ``{"proportions_sd": 0.05}``: a person's own
+build, ``{"shutter": 0.5}``, ``{"lens": "4mm"}``, ``{"fps": 15}``).
 With ``-j`` the recordings run in parallel processes, each on one thread
 (fps stays a one-core figure).  The last line is one JSON object.
 """
@@ -173,13 +176,14 @@ def _job(
     frames: int | None,
     options: str = "{}",
     tracker_seed: int = 0,
+    synth: str = "{}",
 ):
     """Synthesize (unless present) and score one recording; runs in a worker process."""
     from bimimic.datasets.synth import SynthOptions, make_demo, write_recording
 
     folder = Path(root) / task / f"{task}_{demo:02d}"
     if not (folder / "ground_truth.csv").is_file():
-        write_recording(make_demo(task, seed, demo, SynthOptions()), folder)
+        write_recording(make_demo(task, seed, demo, SynthOptions(**json.loads(synth))), folder)
     return folder, score_recording(
         folder, particles, layers, frames, seed=tracker_seed, options=options
     )
@@ -203,6 +207,13 @@ def main(argv: list[str] | None = None) -> int:
         help='tracker options as JSON, e.g. {"likelihood": {"sigma_d": 0.03}}',
     )
     p.add_argument(
+        "--synth",
+        default="{}",
+        help='the recordings\' SynthOptions as JSON, e.g. {"scale": 0.5} (320x240), '
+        '{"proportions_sd": 0.05}, {"shutter": 0.5}, {"lens": "4mm"}, {"fps": 15}; '
+        "a --data folder keeps what it was made with",
+    )
+    p.add_argument(
         "--tracker-seed",
         type=int,
         default=0,
@@ -210,6 +221,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = p.parse_args(argv)
     frames = args.frames or None
+    from bimimic.datasets.synth import SynthOptions
+
+    try:
+        SynthOptions(**json.loads(args.synth))
+    except (ValueError, TypeError) as err:  # bad JSON is a ValueError too
+        p.error(f"--synth {args.synth!r}: {err}")
 
     tmp = None
     root = args.data
@@ -225,6 +242,7 @@ def main(argv: list[str] | None = None) -> int:
         frames,
         args.options,
         args.tracker_seed,
+        args.synth,
     )
     results = []
     if args.jobs > 1:
@@ -303,6 +321,7 @@ def main(argv: list[str] | None = None) -> int:
         "particles": args.particles,
         "layers": args.layers,
         "seed": args.seed,
+        "synth": json.loads(args.synth),
         "tracker_hand_mean_mm": round(float(te.mean()), 2),
         "tracker_hand_p95_mm": round(float(np.percentile(te, 95)), 2),
         "tracker_body_hand_mean_mm": round(float(tb.mean()), 2),
