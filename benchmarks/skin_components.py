@@ -68,19 +68,10 @@ def tracker_masks(demo, images: list) -> list:
 
 def whole_mask_blobs(mask: np.ndarray, opts):
     """``find_blobs`` as it was: the whole mask labelled (the baseline)."""
-    import cv2
-
-    from bimimic.tracking.skin import Blobs, components
+    from bimimic.tracking.skin import blobs_of_components, components
 
     _, _, stats, cents = components(mask)
-    areas = stats[1:, cv2.CC_STAT_AREA]
-    keep = np.flatnonzero((areas >= opts.min_area) & (areas <= opts.max_area)) + 1
-    keep = keep[np.argsort(-stats[keep, cv2.CC_STAT_AREA], kind="stable")][: opts.max_blobs]
-    return Blobs(
-        centroids=cents[keep].astype(np.float64),
-        areas=stats[keep, cv2.CC_STAT_AREA].astype(np.float64),
-        boxes=stats[keep, :4].astype(np.int32),
-    )
+    return blobs_of_components(stats, cents, opts)
 
 
 def best_per_item(fn, items: list, repeat: int) -> float:

@@ -377,6 +377,36 @@ def test_components_equal_opencvs_default_labelling(plain_recording) -> None:
         np.testing.assert_array_equal(cents, ref[3])
 
 
+def test_blobs_of_the_pixels_box_are_the_whole_masks_bit_for_bit(plain_recording) -> None:
+    """``find_blobs`` labels only the bounding box of the mask's pixels: the same blobs,
+    centroids to the last bit, on rendered masks, a sparse random one off the image's
+    corner, one whose skin touches the box's every edge, a full and an empty mask."""
+    from bimimic.capture.recording import open_recording
+    from bimimic.tracking.skin import blobs_of_components, components
+
+    rec = open_recording(plain_recording)
+    masks = [skin_mask(rec.frame(i)[k]) for i in (0, 19) for k in (0, 1)]
+    rng = np.random.default_rng(7)
+    sparse = np.zeros((240, 320), np.uint8)
+    sparse[37:201, 53:290] = np.where(rng.random((164, 237)) < 0.3, 255, 0)
+    frame = np.zeros((100, 100), np.uint8)
+    frame[10:90, 10] = frame[10:90, 89] = frame[10, 10:90] = frame[89, 10:90] = 255
+    masks += [sparse, frame, np.full((60, 80), 255, np.uint8), np.zeros((60, 80), np.uint8)]
+    opts = SkinOptions(min_area=1)
+    for mask in masks:
+        got = find_blobs(mask, opts)
+        if mask.any():
+            _, _, stats, cents = components(mask)
+            want = blobs_of_components(stats, cents, opts)
+        else:
+            want = got
+            assert len(got) == 0
+        for a, b in ((got.centroids, want.centroids), (got.areas, want.areas)):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        np.testing.assert_array_equal(got.boxes, want.boxes)
+    assert len(find_blobs(masks[0])) >= 3  # the head and both hands
+
+
 @pytest.mark.parametrize("speck_radius_m", [0.0, 0.025])
 def test_a_hand_merged_with_the_other_does_not_jump_to_a_speck(speck_radius_m: float) -> None:
     """Touching hands share one blob; a skin speck 20 cm away is no hand's.

@@ -804,7 +804,10 @@ def test_a_measured_build_in_recording_toml_gives_the_persons_angles(tmp_path: P
 
 
 def test_bad_body_lengths_name_recording_toml(rec_folder: Path, tmp_path: Path) -> None:
-    from bimimic.capture.recording import open_recording
+    from bimimic.capture.recording import BODY_LENGTH_KEYS, open_recording
+    from bimimic.tracking.body.model import LENGTH_RATIOS
+
+    assert set(BODY_LENGTH_KEYS) == set(LENGTH_RATIOS)  # what capture reads, the model takes
 
     for body, words in (
         ("shin_m = 0.4", "[body] unknown keys ['shin_m']"),

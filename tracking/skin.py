@@ -124,9 +124,10 @@ def components(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarra
 def find_blobs(mask: np.ndarray, opts: SkinOptions | None = None) -> Blobs:
     """Connected components of a mask within the size limits, largest first.
 
-    Labelled inside the bounding box of the mask's pixels (a third of a
-    640x480 frame at the median once the static skin is gone: 0.53 against
-    1.35 ms; ``benchmarks/skin_components.py``), the same components.
+    Labelled inside the bounding box of the mask's pixels (a fifth to two
+    fifths of a 640x480 frame at the median once the static skin is gone:
+    0.3-0.6 against 1.2-1.35 ms on the test set;
+    ``benchmarks/skin_components.py``), the same components bit for bit.
     """
     opts = opts or SkinOptions()
     x0, y0, w, h = cv2.boundingRect(mask)
@@ -139,6 +140,12 @@ def find_blobs(mask: np.ndarray, opts: SkinOptions | None = None) -> Blobs:
     # recovered exactly, keep the centroids bit for bit those of the whole mask
     area = stats[1:, cv2.CC_STAT_AREA, None].astype(np.float64)
     cents[1:] = (np.rint(cents[1:] * area) + area * np.array([x0, y0], np.float64)) / area
+    return blobs_of_components(stats, cents, opts)
+
+
+def blobs_of_components(stats: np.ndarray, cents: np.ndarray, opts: SkinOptions) -> Blobs:
+    """The components (OpenCV's stats and centroids, label 0 the background) within
+    ``opts``' size limits, the ``max_blobs`` largest first."""
     areas = stats[1:, cv2.CC_STAT_AREA]
     keep = np.flatnonzero((areas >= opts.min_area) & (areas <= opts.max_area)) + 1
     keep = keep[np.argsort(-stats[keep, cv2.CC_STAT_AREA], kind="stable")][: opts.max_blobs]

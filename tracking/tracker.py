@@ -1449,9 +1449,8 @@ class BodyTracker:
         """Per camera, the image box where the skin-region cue can be asked (None: all)."""
         if pred is None:
             return [None, None]
-        margin = (
-            self.opts.likelihood.region_cap_px + 120.0 * self._px
-        )  # the particles' spread and more
+        # the cap, and the particles' spread and more
+        margin = self.opts.likelihood.region_cap_px + 120.0 * self._px
         out = []
         for view in self.views:
             X = np.stack([pred["left_hand"][0], pred["right_hand"][0]])
