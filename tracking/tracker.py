@@ -2058,7 +2058,7 @@ def _recorded_build(recording, height: float) -> dict[str, float] | None:
     if odd:
         raise InputError(
             f"[body] lengths {dict(lengths)} are {odd} times Winter's for body_height_m "
-            f"{height} (0.5-1.5 expected)",
+            f"{height:.3f} (0.5-1.5 expected)",
             Path(str(getattr(recording, "source", ""))) / "recording.toml",
         )
     return factors
