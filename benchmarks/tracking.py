@@ -159,6 +159,7 @@ def score_recording(
         "angles": {k: np.concatenate(v) for k, v in ang.items()},
         "timings": out.timings_s,
         "start": out.demo.meta.get("start", "first"),
+        "image_size": list(rec.rig.left.size),
         "wall": wall,
         "base_wall": base_wall,
         "frames": T,
@@ -343,6 +344,7 @@ def main(argv: list[str] | None = None) -> int:
         if len(be)
         else None,
         "fps": round(n_frames / wall, 2),
+        "image_sizes": sorted({tuple(r["image_size"]) for r in results}),
         "baseline_fps": round(n_frames / sum(r["base_wall"] for r in results), 2),
         "ms_per_frame_by_stage": {k: round(v, 2) for k, v in stages.items()},
         "per_task": per_task,
@@ -350,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"\ntracker : hand {summary['tracker_hand_mean_mm']} mm mean, {summary['tracker_hand_p95_mm']} mm p95, "
         f"shoulder MAE {summary['shoulder_mae_deg']} deg, elbow MAE {summary['elbow_mae_deg']} deg, "
-        f"swaps {summary['tracker_swaps']} ({summary['tracker_swaps_hands_apart']} with the hands >= 15 cm apart), {summary['fps']} fps ({args.particles} particles x {args.layers} layers)"
+        f"swaps {summary['tracker_swaps']} ({summary['tracker_swaps_hands_apart']} with the hands >= 15 cm apart), {summary['fps']} fps at {' / '.join(f'{w}x{h}' for w, h in summary['image_sizes'])} ({args.particles} particles x {args.layers} layers)"
     )
     print(
         f"tracker (body frame, what learning uses): hand {summary['tracker_body_hand_mean_mm']} mm mean, "
