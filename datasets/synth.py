@@ -78,6 +78,11 @@ class SynthOptions:
     #: forearm, hand and shoulder width (clipped at 2.5 std), which the
     #: tracker, given only the height, does not know (0: Winter's person)
     proportions_sd: float = 0.0
+    #: another stereo rig from the real one: the cameras this far apart (m; None:
+    #: the real rig's 0.11 m), each turned inward by ``toe_in_deg`` about its y axis
+    #: (converging; < 0 turns them outward)
+    baseline_m: float | None = None
+    toe_in_deg: float = 0.0
 
 
 @dataclass
@@ -304,6 +309,38 @@ def draw_proportions(seed: int, task: str, demo: int, sd: float) -> dict[str, fl
     return {k: round(float(1.0 + sd * v), 4) for k, v in zip(PROPORTION_KEYS, z, strict=True)}
 
 
+def reshaped_rig(rig: StereoRig, baseline_m: float | None, toe_in_deg: float) -> StereoRig:
+    """The rig with its cameras moved apart along the left's x axis and turned inward.
+
+    The cameras keep their intrinsics; the midpoint of the centres stays.  A
+    converging rig sees far things with a large disparity and tilts the
+    epipolar lines away from the image centre.
+    """
+    if baseline_m is None and toe_in_deg == 0.0:
+        return rig
+    if baseline_m is not None and not 0.02 <= baseline_m <= 1.0:
+        raise ValueError(f"baseline_m must lie in [0.02, 1.0], got {baseline_m}")
+    if not -15.0 <= toe_in_deg <= 15.0:
+        raise ValueError(f"toe_in_deg must lie in [-15, 15], got {toe_in_deg}")
+    from dataclasses import replace
+
+    cl, cr = rig.left.center, rig.right.center
+    x_axis = rig.left.R.T @ np.array([1.0, 0.0, 0.0])  # the left camera's x, world frame
+    b = float(np.linalg.norm(cr - cl)) if baseline_m is None else float(baseline_m)
+    mid = 0.5 * (cl + cr)
+
+    def camera(cam, centre: np.ndarray, turn_deg: float):
+        # x_cam = Ry(-a) x_cam_left: the optical axis turned by a toward the camera's +x
+        R = Rotation.from_euler("y", -turn_deg, degrees=True).as_matrix() @ rig.left.R
+        return replace(cam, R=R, t=-R @ centre)
+
+    return replace(
+        rig,
+        left=camera(rig.left, mid - 0.5 * b * x_axis, toe_in_deg),  # toward the right camera
+        right=camera(rig.right, mid + 0.5 * b * x_axis, -toe_in_deg),
+    )
+
+
 def demo_rng(seed: int, task: str, demo: int) -> np.random.Generator:
     """The generator of demonstration ``demo`` (1-based) of ``task`` under ``seed``."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), TASKS.index(task), int(demo)]))
@@ -323,6 +360,7 @@ def make_demo(
     opt = options or SynthOptions()
     rng = demo_rng(seed, task, demo)
     rig = rig if rig is not None else lens_rig(opt.lens)
+    rig = reshaped_rig(rig, opt.baseline_m, opt.toe_in_deg)
     if opt.scale != 1.0:
         rig = rig.scaled(opt.scale)
     hard = bool(rng.random() < opt.p_hard) if opt.hard is None else bool(opt.hard)
@@ -502,6 +540,11 @@ def recording_meta(demo: SynthDemo) -> dict[str, object]:
         },
         # only where the person's build differs from Winter's, which the tracker assumes
         **({"proportions": dict(demo.proportions)} if demo.proportions else {}),
+        **(
+            {"rig": {"baseline_m": o.baseline_m, "toe_in_deg": o.toe_in_deg}}
+            if (o := demo.options).baseline_m is not None or o.toe_in_deg != 0.0
+            else {}
+        ),
     }
 
 

@@ -231,6 +231,33 @@ def test_a_persons_own_build_changes_the_body_and_nothing_else(tmp_path):
         make_demo("pouring", 5, 1, SynthOptions(proportions_sd=0.5))
 
 
+def test_another_rig_moves_the_cameras_apart_and_turns_them_inward():
+    from bimimic.calibration.rig import default_rig
+    from bimimic.datasets.synth import recording_meta, reshaped_rig
+
+    real = default_rig()
+    assert reshaped_rig(real, None, 0.0) is real
+    rig = reshaped_rig(real, 0.2, 3.0)
+    R, T = rig.relative_pose
+    assert np.linalg.norm(T) == pytest.approx(0.2)
+    # 3 deg inward each: the right camera turned 6 deg against the left, about y
+    assert np.degrees(np.arccos((np.trace(R) - 1) / 2)) == pytest.approx(6.0)
+    mid = 0.5 * (rig.left.center + rig.right.center)
+    np.testing.assert_allclose(mid, 0.5 * (real.left.center + real.right.center), atol=1e-12)
+    np.testing.assert_array_equal(rig.left.K, real.left.K)
+    # both optical axes turn toward each other: they meet in front of the rig
+    za, zb = rig.left.R[2], rig.right.R[2]
+    ca, cb = rig.left.center, rig.right.center
+    s_, t_ = np.linalg.lstsq(np.column_stack([za, -zb]), cb - ca, rcond=None)[0]
+    assert s_ > 0 and t_ > 0
+    demo = make_demo("pouring", 2, 1, SynthOptions(frames=4, baseline_m=0.2, toe_in_deg=3.0))
+    assert recording_meta(demo)["rig"] == {"baseline_m": 0.2, "toe_in_deg": 3.0}
+    assert "rig" not in recording_meta(make_demo("pouring", 2, 1, SynthOptions(frames=4)))
+    for bad in ({"baseline_m": 2.0}, {"toe_in_deg": 40.0}):
+        with pytest.raises(ValueError):
+            make_demo("pouring", 2, 1, SynthOptions(frames=4, **bad))
+
+
 def test_every_pouring_demonstration_keeps_the_precedence_in_its_joint_ground_truth():
     """Table 1 from the ground truth alone: the glass settles before the left forearm pronates."""
     for k in range(1, 5):
@@ -292,6 +319,7 @@ def test_cli_writes_n_recordings_and_rejects_bad_input(tmp_path, capsys):
     assert str(blocker) in capsys.readouterr().err
     assert main(["synth", "pouring", "-n", "1", "-o", str(out), "--shutter", "1.5"]) == 2
     assert main(["synth", "pouring", "-n", "1", "-o", str(out), "--proportions", "0.3"]) == 2
+    assert main(["synth", "pouring", "-n", "1", "-o", str(out), "--toe-in", "30"]) == 2
 
 
 def test_wide_angle_lenses_bring_the_person_closer_and_keep_every_joint_in_view():

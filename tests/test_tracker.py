@@ -829,3 +829,44 @@ def test_bad_body_lengths_name_recording_toml(rec_folder: Path, tmp_path: Path) 
     with pytest.raises(InputError, match=r"times Winter's") as err:
         track_recording(open_recording(folder), FAST, seed=0)
     assert "recording.toml" in str(err.value)
+
+
+def test_a_diverging_rig_pairs_the_hands_where_the_head_says_the_person_is(
+    tmp_path: Path,
+) -> None:
+    """Synthesis seed 7008, pick-and-place no. 2, through a rig of cameras 0.2 m apart and
+    each turned 3 deg outward (``SynthOptions(baseline_m=0.2, toe_in_deg=-3)``): the person,
+    at 2.7 m, has negative disparity.  With no depth window at the first frame the hands'
+    blobs pair crosswise, at depths that such a rig makes plausible, the real head
+    explains no hand, and a small skin-coloured thing 0.6 m off was taken for the head:
+    head 617 / 615 mm off over the first 30 frames (tracker seeds 0 / 1).  The head-sized
+    pair tried with the blobs paired again in its own depth window
+    (``identity.sized_head_look``): 7.6 / 8.3 mm, hands 42-45 and 23 mm.  Turned inward
+    instead (3 deg), the same demonstration starts right either way (head 11 / 13 mm)."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(
+        tmp_path / "pnp02",
+        "pick-and-place",
+        7008,
+        frames=30,
+        demo_no=2,
+        benchmark=True,
+        baseline_m=0.2,
+        toe_in_deg=-3.0,
+    )
+    rec = open_recording(folder)
+    R, T = rec.rig.relative_pose
+    assert np.linalg.norm(T) == pytest.approx(0.2) and R[0, 2] == pytest.approx(
+        -np.sin(np.radians(6.0))
+    )
+    gt, _ = truth(folder)
+
+    def head_error(on: bool) -> float:
+        opts = TrackerOptions.from_dict({"identity": {"sized_head_look": on}})
+        head = track_recording(rec, opts, seed=0).positions.points["head"]
+        return float(np.nanmean(np.linalg.norm(head - gt.points["head"][:30], axis=1)))
+
+    assert head_error(False) > 0.3  # the control: a head taken from the background
+    assert head_error(True) < 0.03
+    assert TrackerOptions().identity.sized_head_look

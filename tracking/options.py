@@ -158,6 +158,10 @@ class IdentityOptions:
     #: the head looked for again among those (a face merged with a box behind it
     #: on both sides), the face disc's metric radius / H within ``disc_radius_h``
     disc_at_start: bool = True
+    #: at initialisation, where the head found is not head-sized and no cut gives
+    #: one, each head-sized pair is tried with the blobs paired again in its own
+    #: depth window (hands paired crosswise on a wide or converging rig)
+    sized_head_look: bool = True
     disc_radius_h: tuple[float, float] = (0.035, 0.07)
     #: at initialisation, a head pair whose two blobs' areas differ by more than
     #: this ratio merged with something in one view (a face's blobs agree within

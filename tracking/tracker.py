@@ -956,6 +956,7 @@ class BodyTracker:
         released here).
         """
         none: frozenset[str] = frozenset()
+        first = obs
         obs, assignment = self._first_look(bl, br, masks, obs)
         io = self.opts.identity
         if io.colour_split_at_start and len(assignment) <= 1:
@@ -973,7 +974,44 @@ class BodyTracker:
             # no cut gave a face: the face as the merged blob's roundest part
             discs = tuple(inscribed_discs(m, _SPLIT_MIN_AREA * self._px**2) for m in masks)
             found = self._head_in(bl, br, masks, discs, io.disc_radius_h)
+        if found is None and not sized and io.sized_head_look:
+            sized_look = self._sized_head_look(bl, br, masks, first, len(assignment) - 1)
+            if sized_look is not None:
+                return *sized_look, none
         return (obs, assignment, none) if found is None else (*found, frozenset({"head"}))
+
+    def _sized_head_look(
+        self, bl, br, masks, first: StereoBlobs, hands: int
+    ) -> tuple[StereoBlobs, dict[str, int]] | None:
+        """A head-sized pair of the first look, with the hands paired where it says the person is.
+
+        With no depth window yet, two hands at one image row can pair
+        crosswise (each hand's blob with the other hand's in the other view),
+        at depths that a wide or converging rig makes plausible; the real
+        head then explains no hand, and a small pair elsewhere that explains
+        some is taken for the head.  Each head-sized pair of equal-sized
+        blobs is tried with the blobs paired again in its own depth window;
+        the one that explains the most hands, and at least ``hands``, wins
+        (the highest among equals).  None where none does.
+        """
+        if not self.opts.stereo.depth_window:
+            return None
+        best: tuple[float, StereoBlobs, dict[str, int]] | None = None
+        for k in range(len(first)):
+            if not self._head_sized(first, k) or self._lopsided(bl, br, first, k):
+                continue
+            window = self._depth_window(float(first.points[k, 2]))
+            pairs = self._stereo(bl, br, self._greys, masks, None, window)
+            if not len(pairs):
+                continue
+            j = int(np.argmin(np.linalg.norm(pairs.points - first.points[k], axis=1)))
+            if np.linalg.norm(pairs.points[j] - first.points[k]) > _SAME_POINT_M:
+                continue
+            found = self._hands_for_head(pairs, j)
+            score = len(found) - 0.1 * float(pairs.points[j, 1])
+            if len(found) - 1 >= max(hands, 1) and (best is None or score > best[0]):
+                best = (score, pairs, found)
+        return None if best is None else best[1:]
 
     def _fit_start(self, bl, br, masks, grads, first, obs, assignment, from_cut):
         """The start's head checked against the torso's outline (``torso_fit_at_start``).

@@ -80,6 +80,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="std of the person's own build: factors 1 +- SD on the upper arm, forearm, "
         "hand and shoulder width (0-0.2; 0: Winter's ratios, which the tracker assumes)",
     )
+    parser.add_argument(
+        "--baseline",
+        type=float,
+        default=None,
+        metavar="M",
+        help="another rig: the cameras M metres apart (0.02-1; default the real 0.11 m)",
+    )
+    parser.add_argument(
+        "--toe-in",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="another rig: each camera turned inward by DEG degrees (-15..15; default 0)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -102,11 +116,17 @@ def run(args: argparse.Namespace) -> int:
         lens=args.lens,
         shutter=args.shutter,
         proportions_sd=args.proportions,
+        baseline_m=args.baseline,
+        toe_in_deg=args.toe_in,
     )
     if not 0.0 <= args.shutter <= 1.0:
         raise InputError(f"--shutter must lie in [0, 1], got {args.shutter}")
     if not 0.0 <= args.proportions <= 0.2:
         raise InputError(f"--proportions must lie in [0, 0.2], got {args.proportions}")
+    if args.baseline is not None and not 0.02 <= args.baseline <= 1.0:
+        raise InputError(f"--baseline must lie in [0.02, 1] m, got {args.baseline}")
+    if not -15.0 <= args.toe_in <= 15.0:
+        raise InputError(f"--toe-in must lie in [-15, 15] degrees, got {args.toe_in}")
     if args.frames is not None and args.frames < 2:
         raise InputError(f"--frames must be at least 2, got {args.frames}")
     folders = synth_dataset(args.task, args.n, args.seed, out, options, progress=not args.quiet)
