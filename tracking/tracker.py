@@ -975,7 +975,10 @@ class BodyTracker:
             discs = tuple(inscribed_discs(m, _SPLIT_MIN_AREA * self._px**2) for m in masks)
             found = self._head_in(bl, br, masks, discs, io.disc_radius_h)
         if found is None and not sized and io.sized_head_look:
-            sized_look = self._sized_head_look(bl, br, masks, first, len(assignment) - 1)
+            # a head too small for one is a hand-sized thing: any hand for a real head beats it
+            small = obs.radius_m[assignment["head"]] < io.head_radius_h[0] * self.body.height_m
+            hands = 1 if small else len(assignment) - 1
+            sized_look = self._sized_head_look(bl, br, masks, first, hands)
             if sized_look is not None:
                 return *sized_look, none
         return (obs, assignment, none) if found is None else (*found, frozenset({"head"}))
@@ -991,8 +994,9 @@ class BodyTracker:
         head then explains no hand, and a small pair elsewhere that explains
         some is taken for the head.  Each head-sized pair of equal-sized
         blobs is tried with the blobs paired again in its own depth window;
-        the one that explains the most hands, and at least ``hands``, wins
-        (the highest among equals).  None where none does.
+        the one that explains the most hands, and at least ``hands`` (as many
+        as the head found, or one where that head is too small for a head),
+        wins (the highest among equals).  None where none does.
         """
         if not self.opts.stereo.depth_window:
             return None
