@@ -838,7 +838,9 @@ def test_a_diverging_rig_pairs_the_hands_where_the_head_says_the_person_is(
     each turned 3 deg outward (``SynthOptions(baseline_m=0.2, toe_in_deg=-3)``): the person,
     at 2.7 m, has negative disparity.  With no depth window at the first frame the hands'
     blobs pair crosswise, at depths that such a rig makes plausible, the real head
-    explains no hand, and a small skin-coloured thing 0.6 m off was taken for the head:
+    explains no hand, and a small skin-coloured thing 0.6 m off was taken for the head
+    (a blob of the real background frame, whose pair keeps the ARMAR-III rig's disparity
+    and so lands near the person through this rig):
     head 617 / 615 mm off over the first 30 frames (tracker seeds 0 / 1).  The head-sized
     pair tried with the blobs paired again in its own depth window
     (``identity.sized_head_look``): 7.6 / 8.3 mm, hands 42-45 and 23 mm.  Turned inward
