@@ -67,9 +67,15 @@ def hsv_to_bgr(h: float, s: float, v: float) -> tuple[int, int, int]:
     return int(b), int(g), int(r)
 
 
-def random_skin(rng: np.random.Generator) -> tuple[int, int, int]:
-    """A skin tone well inside IVT's range: hue 4-12, saturation 50-105, value 110-225."""
-    return hsv_to_bgr(rng.uniform(4.0, 12.0), rng.uniform(50.0, 105.0), rng.uniform(110.0, 225.0))
+#: the synthetic people's skin saturation (OpenCV's 0-255), well inside IVT's 20-128
+SKIN_SATURATION: tuple[float, float] = (50.0, 105.0)
+
+
+def random_skin(
+    rng: np.random.Generator, saturation: tuple[float, float] = SKIN_SATURATION
+) -> tuple[int, int, int]:
+    """A skin tone: hue 4-12, ``saturation`` (default well inside IVT's range), value 110-225."""
+    return hsv_to_bgr(rng.uniform(4.0, 12.0), rng.uniform(*saturation), rng.uniform(110.0, 225.0))
 
 
 @dataclass(frozen=True)
@@ -86,7 +92,9 @@ class Appearance:
         return self.shirt if self.sleeves is None else self.sleeves
 
     @classmethod
-    def sample(cls, rng: np.random.Generator) -> Appearance:
+    def sample(
+        cls, rng: np.random.Generator, skin_saturation: tuple[float, float] = SKIN_SATURATION
+    ) -> Appearance:
         def garment() -> tuple[int, int, int]:
             c = SHIRTS_BGR[int(rng.integers(len(SHIRTS_BGR)))]
             # a slightly different shade of the same colour per demonstrator
@@ -94,7 +102,7 @@ class Appearance:
 
         shirt = garment()
         hair = HAIR_BGR[int(rng.integers(len(HAIR_BGR)))]
-        skin = random_skin(rng)
+        skin = random_skin(rng, skin_saturation)
         # now and then a vest or a jacket: the arms in another colour than the torso
         sleeves = garment() if rng.random() < 0.3 else None
         return cls(skin, shirt, hair, sleeves)

@@ -83,6 +83,9 @@ class SynthOptions:
     #: (converging; < 0 turns them outward)
     baseline_m: float | None = None
     toe_in_deg: float = 0.0
+    #: the range of the people's skin saturation (OpenCV's 0-255); the default lies
+    #: well inside IVT's 20-128, (115, 150) is skin under warm light or darker skin
+    skin_saturation: tuple[float, float] = (50.0, 105.0)
 
 
 @dataclass
@@ -341,6 +344,14 @@ def reshaped_rig(rig: StereoRig, baseline_m: float | None, toe_in_deg: float) ->
     )
 
 
+def _saturation_range(value) -> tuple[float, float]:
+    """``SynthOptions.skin_saturation`` checked: two numbers 0 <= low <= high <= 255."""
+    lo, hi = (float(v) for v in value)
+    if not 0.0 <= lo <= hi <= 255.0:
+        raise ValueError(f"skin_saturation must be 0 <= low <= high <= 255, got {value!r}")
+    return lo, hi
+
+
 def demo_rng(seed: int, task: str, demo: int) -> np.random.Generator:
     """The generator of demonstration ``demo`` (1-based) of ``task`` under ``seed``."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), TASKS.index(task), int(demo)]))
@@ -406,7 +417,7 @@ def make_demo(
         body_to_world=body_to_world,
         rig=rig,
         conditions=cond,
-        appearance=Appearance.sample(rng),
+        appearance=Appearance.sample(rng, _saturation_range(opt.skin_saturation)),
         options=opt,
         proportions=proportions,
     )

@@ -258,6 +258,20 @@ def test_another_rig_moves_the_cameras_apart_and_turns_them_inward():
             make_demo("pouring", 2, 1, SynthOptions(frames=4, **bad))
 
 
+def test_a_skin_saturation_range_changes_the_skin_and_nothing_else():
+    import cv2
+
+    plain = make_demo("pouring", 7012, 2, SynthOptions(frames=3))
+    warm = make_demo("pouring", 7012, 2, SynthOptions(frames=3, skin_saturation=[115, 150]))
+    sat = int(cv2.cvtColor(np.uint8([[warm.appearance.skin]]), cv2.COLOR_BGR2HSV)[0, 0, 1])
+    assert 115 <= sat <= 151 and sat > 128  # beyond IVT's range
+    assert warm.appearance.shirt == plain.appearance.shirt
+    assert warm.appearance.hair == plain.appearance.hair
+    np.testing.assert_array_equal(warm.q, plain.q)
+    with pytest.raises(ValueError, match="skin_saturation"):
+        make_demo("pouring", 7012, 2, SynthOptions(frames=3, skin_saturation=(150, 115)))
+
+
 def test_every_pouring_demonstration_keeps_the_precedence_in_its_joint_ground_truth():
     """Table 1 from the ground truth alone: the glass settles before the left forearm pronates."""
     for k in range(1, 5):
