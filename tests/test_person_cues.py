@@ -60,6 +60,18 @@ def test_skin_closeness_is_the_euclidean_distance_to_skin() -> None:
     ours = cap * (1.0 - skin_closeness(mask, cap).astype(np.float64) / 255.0)
     assert np.abs(ours - ref).max() < 0.1  # uint8 quantisation: cap / 255
     assert not skin_closeness(np.zeros((10, 10), np.uint8), cap).any()
+    # in a box: the whole transform of the box's own pixels, bit for bit, 0 outside it
+    # (the transform runs only round the box's skin)
+    for box in ((30, 40, 150, 110), (0, 0, 160, 120), (-20, -5, 70, 200), (60, 0, 100, 30)):
+        x0, y0, x1, y1 = max(box[0], 0), max(box[1], 0), min(box[2], 160), min(box[3], 120)
+        want = np.zeros_like(mask)
+        sub = mask[y0:y1, x0:x1]
+        if sub.any():
+            d = cv2.distanceTransform(cv2.bitwise_not(sub), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            want[y0:y1, x0:x1] = cv2.convertScaleAbs(
+                np.minimum(d, cap), alpha=-255.0 / cap, beta=255.0
+            )
+        np.testing.assert_array_equal(skin_closeness(mask, cap, box), want)
 
 
 def test_region_term_is_zero_on_skin_and_capped_far_away() -> None:

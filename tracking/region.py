@@ -23,17 +23,31 @@ def skin_closeness(
     """uint8 image: 255 on skin, falling linearly to 0 at ``cap_px`` from the nearest skin pixel.
 
     ``box`` (x0, y0, x1, y1): computed there only (where the hands can be;
-    skin outside it is not seen), 0 elsewhere.
+    skin outside it is not seen), 0 elsewhere.  The exact transform runs
+    only round the box's skin (its bounding box widened by the cap): every
+    pixel further than the cap from all skin is 0 anyway, and a pixel
+    within it has its nearest skin pixel inside, so the values are those of
+    the whole box bit for bit (test set: 2.2-2.5 -> 1.4-1.8 ms per call).
     """
-    if box is not None:
-        h, w = mask.shape
-        x0, y0, x1, y1 = max(box[0], 0), max(box[1], 0), min(box[2], w), min(box[3], h)
-        out = np.zeros(mask.shape, np.uint8)
-        if x1 > x0 and y1 > y0:
-            out[y0:y1, x0:x1] = skin_closeness(mask[y0:y1, x0:x1], cap_px)
+    h, w = mask.shape
+    x0, y0, x1, y1 = (0, 0, w, h) if box is None else box
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+    out = np.zeros(mask.shape, np.uint8)
+    if x1 <= x0 or y1 <= y0:
         return out
-    if not mask.any():
-        return np.zeros(mask.shape, np.uint8)
+    sub = mask[y0:y1, x0:x1]
+    bx, by, bw, bh = cv2.boundingRect(sub)
+    if bw == 0:  # no skin
+        return out
+    m = int(np.ceil(cap_px)) + 1
+    sx0, sy0 = max(bx - m, 0), max(by - m, 0)
+    sx1, sy1 = min(bx + bw + m, x1 - x0), min(by + bh + m, y1 - y0)
+    out[y0 + sy0 : y0 + sy1, x0 + sx0 : x0 + sx1] = _capped_closeness(sub[sy0:sy1, sx0:sx1], cap_px)
+    return out
+
+
+def _capped_closeness(mask: np.ndarray, cap_px: float) -> np.ndarray:
+    """:func:`skin_closeness` of a mask holding skin, computed over all of it."""
     d = cv2.distanceTransform(cv2.bitwise_not(mask), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     np.minimum(d, cap_px, out=d)
     # 255 - 255 d / cap, rounded to uint8 in one pass (it takes |.|: hence the cap first)
