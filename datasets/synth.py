@@ -87,6 +87,21 @@ class SynthOptions:
     #: well inside IVT's 20-128, (115, 150) is skin under warm light or darker skin
     skin_saturation: tuple[float, float] = (50.0, 105.0)
 
+    def __post_init__(self) -> None:
+        """The variations' ranges, checked once here for every caller (CLI, benchmark, tests)."""
+        if not 0.0 <= self.proportions_sd <= 0.2:
+            raise ValueError(f"proportions_sd must lie in [0, 0.2], got {self.proportions_sd}")
+        if self.baseline_m is not None and not 0.02 <= self.baseline_m <= 1.0:
+            raise ValueError(f"baseline_m must lie in [0.02, 1.0], got {self.baseline_m}")
+        if not -15.0 <= self.toe_in_deg <= 15.0:
+            raise ValueError(f"toe_in_deg must lie in [-15, 15], got {self.toe_in_deg}")
+        lo, hi = (float(v) for v in self.skin_saturation)
+        if not 0.0 <= lo <= hi <= 255.0:
+            raise ValueError(
+                f"skin_saturation must be 0 <= low <= high <= 255, got {self.skin_saturation!r}"
+            )
+        self.skin_saturation = (lo, hi)
+
 
 @dataclass
 class Conditions:
@@ -301,8 +316,6 @@ def draw_proportions(seed: int, task: str, demo: int, sd: float) -> dict[str, fl
     Drawn from a stream of their own, so that every other draw of the
     demonstration is the same with and without them.
     """
-    if not 0.0 <= sd <= 0.2:
-        raise ValueError(f"proportions_sd must lie in [0, 0.2], got {sd}")
     if sd == 0.0:
         return {}
     rng = np.random.default_rng(
@@ -321,10 +334,6 @@ def reshaped_rig(rig: StereoRig, baseline_m: float | None, toe_in_deg: float) ->
     """
     if baseline_m is None and toe_in_deg == 0.0:
         return rig
-    if baseline_m is not None and not 0.02 <= baseline_m <= 1.0:
-        raise ValueError(f"baseline_m must lie in [0.02, 1.0], got {baseline_m}")
-    if not -15.0 <= toe_in_deg <= 15.0:
-        raise ValueError(f"toe_in_deg must lie in [-15, 15], got {toe_in_deg}")
     from dataclasses import replace
 
     cl, cr = rig.left.center, rig.right.center
@@ -342,14 +351,6 @@ def reshaped_rig(rig: StereoRig, baseline_m: float | None, toe_in_deg: float) ->
         left=camera(rig.left, mid - 0.5 * b * x_axis, toe_in_deg),  # toward the right camera
         right=camera(rig.right, mid + 0.5 * b * x_axis, -toe_in_deg),
     )
-
-
-def _saturation_range(value) -> tuple[float, float]:
-    """``SynthOptions.skin_saturation`` checked: two numbers 0 <= low <= high <= 255."""
-    lo, hi = (float(v) for v in value)
-    if not 0.0 <= lo <= hi <= 255.0:
-        raise ValueError(f"skin_saturation must be 0 <= low <= high <= 255, got {value!r}")
-    return lo, hi
 
 
 def demo_rng(seed: int, task: str, demo: int) -> np.random.Generator:
@@ -417,7 +418,7 @@ def make_demo(
         body_to_world=body_to_world,
         rig=rig,
         conditions=cond,
-        appearance=Appearance.sample(rng, _saturation_range(opt.skin_saturation)),
+        appearance=Appearance.sample(rng, opt.skin_saturation),
         options=opt,
         proportions=proportions,
     )

@@ -825,9 +825,7 @@ class BodyTracker:
             depths = (max(min(zs) - 0.2, 0.3), min(max(zs) + 0.2, far - 0.05))
             # most of a hand's pixels: a few on a stripe or the face's rim that
             # happen to match nearer are no hand
-            min_px = max(
-                int(20 * self._px**2), int(0.3 * min(self.ids.tracks[a].area for a in group))
-            )
+            min_px = max(self._min_layer_px, int(0.3 * min(self.ids.tracks[a].area for a in group)))
             found = nearer_layer(
                 self.track_rig,
                 self._greys,
@@ -894,7 +892,7 @@ class BodyTracker:
                     continue
                 (u, v), r = disc
                 box = (int(u - r), int(v - r), int(u + r) + 1, int(v + r) + 1)
-                min_px = max(int(20 * self._px**2), int(0.3 * track.area))
+                min_px = max(self._min_layer_px, int(0.3 * track.area))
                 x0, y0, x1, y1 = max(box[0], 0), max(box[1], 0), min(box[2], w), min(box[3], h)
                 if x1 <= x0 or y1 <= y0 or static[y0:y1, x0:x1].sum() < min_px:
                     continue
@@ -912,7 +910,7 @@ class BodyTracker:
             # the hand (seed 15 unscrewing_04: 443-455 px of it at frames 1-12,
             # where 30 % asked for 781, and the hand stayed unseen until frame 13)
             min_px = max(
-                int(20 * self._px**2), int(0.15 * L["hand"] * 2 * L["hand_radius"] * (f / z) ** 2)
+                self._min_layer_px, int(0.15 * L["hand"] * 2 * L["hand_radius"] * (f / z) ** 2)
             )
             n, _, stats, _ = components(static[y0:y1, x0:x1].astype(np.uint8))
             for bx, by, bw, bh, area in stats[1:]:
@@ -1204,6 +1202,11 @@ class BodyTracker:
             obs = self._stereo(bl, br, self._greys, masks, None, window, so)
             assignment = initial_assignment(obs, self.body.height_m, max_hand_radius_h=cap)
         return obs, assignment
+
+    @property
+    def _min_layer_px(self) -> int:
+        """The fewest pixels a depth layer needs to be a hand's (20 at 640 px wide)."""
+        return int(20 * self._px**2)
 
     @property
     def _speck_m(self) -> float:
@@ -2090,13 +2093,14 @@ def _second_seed(seed: int | np.random.Generator | None) -> int | np.random.Gene
 def _recorded_build(recording, height: float) -> dict[str, float] | None:
     """recording.toml's ``[body]`` lengths as factors on Winter's ratios (None: none given)."""
     from bimimic.errors import InputError
-    from bimimic.tracking.body.model import proportions_from_lengths
+    from bimimic.tracking.body.model import PROPORTION_RANGE, proportions_from_lengths
 
     lengths = (getattr(recording, "meta", None) or {}).get("body")
     if not lengths:
         return None
     factors = proportions_from_lengths(height, lengths)
-    odd = {k: round(v, 2) for k, v in factors.items() if not 0.5 <= v <= 1.5}
+    lo, hi = PROPORTION_RANGE
+    odd = {k: round(v, 2) for k, v in factors.items() if not lo <= v <= hi}
     if odd:
         raise InputError(
             f"[body] lengths {dict(lengths)} are {odd} times Winter's for body_height_m "

@@ -104,29 +104,26 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError("output exists and is not a folder", out)
-    options = SynthOptions(
-        fps=args.fps,
-        codec=args.codec,
-        hard=args.hard,
-        outlier=args.outlier,
-        objects=not args.no_objects,
-        frames=args.frames,
-        duration_s=args.duration,
-        scale=args.scale,
-        lens=args.lens,
-        shutter=args.shutter,
-        proportions_sd=args.proportions,
-        baseline_m=args.baseline,
-        toe_in_deg=args.toe_in,
-    )
+    try:  # SynthOptions checks the variations' ranges (--proportions, --baseline, --toe-in)
+        options = SynthOptions(
+            fps=args.fps,
+            codec=args.codec,
+            hard=args.hard,
+            outlier=args.outlier,
+            objects=not args.no_objects,
+            frames=args.frames,
+            duration_s=args.duration,
+            scale=args.scale,
+            lens=args.lens,
+            shutter=args.shutter,
+            proportions_sd=args.proportions,
+            baseline_m=args.baseline,
+            toe_in_deg=args.toe_in,
+        )
+    except ValueError as err:
+        raise InputError(f"bad synthesis option: {err}") from err
     if not 0.0 <= args.shutter <= 1.0:
         raise InputError(f"--shutter must lie in [0, 1], got {args.shutter}")
-    if not 0.0 <= args.proportions <= 0.2:
-        raise InputError(f"--proportions must lie in [0, 0.2], got {args.proportions}")
-    if args.baseline is not None and not 0.02 <= args.baseline <= 1.0:
-        raise InputError(f"--baseline must lie in [0.02, 1] m, got {args.baseline}")
-    if not -15.0 <= args.toe_in <= 15.0:
-        raise InputError(f"--toe-in must lie in [-15, 15] degrees, got {args.toe_in}")
     if args.frames is not None and args.frames < 2:
         raise InputError(f"--frames must be at least 2, got {args.frames}")
     folders = synth_dataset(args.task, args.n, args.seed, out, options, progress=not args.quiet)

@@ -171,6 +171,8 @@ def mirror_axis(axis: np.ndarray) -> np.ndarray:
     return -(MIRROR @ axis) + 0.0  # + 0.0 turns -0.0 into 0.0 (tidy URDF)
 
 
+#: the factors on Winter's ratios that a person's build may take
+PROPORTION_RANGE: tuple[float, float] = (0.5, 1.5)
 #: recording.toml's ``[body]`` lengths (m) -> the ratios they replace
 LENGTH_RATIOS: dict[str, str] = {
     "upper_arm_m": "upper_arm",
@@ -206,9 +208,10 @@ def build_body_model(
     unknown = sorted(set(factors) - set(RATIOS))
     if unknown:
         raise ValueError(f"unknown body proportions {unknown}; known: {sorted(RATIOS)}")
-    bad = {k: v for k, v in factors.items() if not 0.5 <= v <= 1.5}
+    lo, hi = PROPORTION_RANGE
+    bad = {k: v for k, v in factors.items() if not lo <= v <= hi}
     if bad:
-        raise ValueError(f"body proportion factors must lie in [0.5, 1.5], got {bad}")
+        raise ValueError(f"body proportion factors must lie in [{lo}, {hi}], got {bad}")
     H = float(height_m)
     L = {k: v * H * factors.get(k, 1.0) for k, v in RATIOS.items()}
     half = L["shoulder_width"] / 2.0
