@@ -21,6 +21,11 @@ from typing import Literal
 
 import numpy as np
 
+try:
+    import numba
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    numba = None
+
 DATA_DIR = Path(__file__).parent / "data"
 
 #: Distortion vector lengths OpenCV accepts.
@@ -84,10 +89,18 @@ class Camera:
         """3x4 projection matrix ``K [R | t]`` (no distortion)."""
         return self.K @ np.hstack([self.R, self.t[:, None]])
 
-    @property
+    @functools.cached_property
     def has_distortion(self) -> bool:
         """True when any distortion coefficient is non-zero."""
         return bool(np.any(self.dist != 0.0))
+
+    @functools.cached_property
+    def dist14(self) -> np.ndarray:
+        """``dist`` padded with zeros to OpenCV's 14 coefficients (read-only)."""
+        d = np.zeros(14)
+        d[: self.dist.size] = self.dist
+        d.setflags(write=False)
+        return d
 
     def with_pose(self, R: np.ndarray, t: np.ndarray) -> Camera:
         """The same camera with another world -> camera pose."""
@@ -233,6 +246,51 @@ def brown_conrady(x, y, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4):
     return xd, yd
 
 
+def plumb_bob(x, y, k1, k2, p1, p2):
+    """:func:`brown_conrady` with k3..k6 and s1..s4 zero, equal to it bit for bit.
+
+    The terms left out add +0.0 and the denominator is exactly 1.0; that
+    division was a third of the tracker's contour loops' time.
+    """
+    r2 = x * x + y * y
+    radial = 1.0 + k1 * r2 + k2 * (r2 * r2)
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    return xd, yd
+
+
+def _project_kernel(X, K, d, distorted, out):  # pragma: no cover - compiled
+    """:func:`project_camera_points`' numpy arithmetic per point, in the same order."""
+    plain = True  # only k1, k2, p1, p2 (the plumb bob)
+    for k in range(4, 12):
+        plain = plain and d[k] == 0.0
+    for n in range(X.shape[0]):
+        z = X[n, 2]
+        x = X[n, 0] / z
+        y = X[n, 1] / z
+        if distorted:
+            if plain:
+                x, y = _plumb_bob_jit(x, y, d[0], d[1], d[2], d[3])
+            else:
+                x, y = _brown_conrady_jit(
+                    x, y, d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11]
+                )
+        if z <= 1e-9:
+            out[n, 0] = np.nan
+            out[n, 1] = np.nan
+        else:
+            out[n, 0] = K[0, 0] * x + K[0, 1] * y + K[0, 2]
+            out[n, 1] = K[1, 1] * y + K[1, 2]
+
+
+if numba is not None:
+    # error_model numpy: x / 0 is inf or NaN, as numpy gives, not ZeroDivisionError
+    _jit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
+    _plumb_bob_jit = _jit(inline="always")(plumb_bob)
+    _brown_conrady_jit = _jit(inline="always")(brown_conrady)
+    _project_kernel = _jit(_project_kernel)
+
+
 def distort_normalized(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
     """Apply OpenCV's Brown-Conrady (+ rational, thin-prism) model to normalized coords (N,2)."""
     d = np.zeros(14)
@@ -253,6 +311,12 @@ def distort_normalized(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
 def project_camera_points(camera: Camera, X_cam: np.ndarray) -> np.ndarray:
     """Camera-frame points (N,3) -> distorted pixels (N,2); NaN for points at or behind z=0."""
     X = _as_points(X_cam, 3, "X_cam")
+    d = camera.dist14
+    if numba is not None and d[12] == 0.0 and d[13] == 0.0:
+        # numpy's two dozen temporaries cost ~130 us even for a few points
+        out = np.empty((len(X), 2))
+        _project_kernel(np.ascontiguousarray(X), camera.K, d, camera.has_distortion, out)
+        return out
     z = X[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         xy = X[:, :2] / z[:, None]

@@ -16,9 +16,13 @@ pytest.importorskip("bimimic.tracking.tracker")
 from bimimic.pipeline import SAMPLE, RunOptions, run_pipeline  # noqa: E402
 from bimimic.project import load_project  # noqa: E402
 
-#: 2 demonstrations of 8 s at 15 fps, 640x480, 150 particles (the sample's tracker settings):
-#: about 20-30 s on 2 cores (synthesis included)
-REDUCED = {**SAMPLE, "n": 2, "duration_s": 8.0, "fps": 15.0, "particles": 150, "scale": 1.0}
+#: 3 demonstrations of 8 s at 15 fps, 640x480, 150 particles (the sample's tracker settings):
+#: about 30-40 s on 2 cores (synthesis included).  Not 2: two demonstrations of 6 and 11
+#: key points fit the 17 states of their HMM (1.5 x 11) one key point per state, so no
+#: state needs to be shared, and whether Baum-Welch shares any came down to the packages'
+#: last bits (the right hand's position: 1 common key point, the start, under numpy 2.4.6
+#: and OpenCV 5.1; the glass was never reached).  Three have 25 key points for 17 states.
+REDUCED = {**SAMPLE, "n": 3, "duration_s": 8.0, "fps": 15.0, "particles": 150, "scale": 1.0}
 
 
 @pytest.fixture(scope="module")

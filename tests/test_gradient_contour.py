@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import cv2
 import numpy as np
 import pytest
@@ -93,15 +95,19 @@ def test_silhouette_points_graze_the_cylinder() -> None:
     np.testing.assert_allclose(X[:, :, 6:], p - 0.04 * n, atol=1e-12)
 
 
-def test_fused_contour_means_equal_the_numpy_path() -> None:
+@pytest.mark.parametrize("dist", [None, [-0.3, 0.1, 1e-3, -2e-3, 0.02, 0.05, -0.01, 0.003]])
+def test_fused_contour_means_equal_the_numpy_path(dist) -> None:
     """The numba loops equal numpy: points, OpenCV-model projection, bilinear look-up, mean.
 
-    On ARMAR-III's wide lens (strong distortion), with limbs partly behind
-    the camera or outside the image; the float image takes the numpy path.
+    On ARMAR-III's wide lens (strong distortion: its plumb bob, and a
+    rational model), with limbs partly behind the camera or outside the
+    image; the float image takes the numpy path.
     """
     from bimimic.calibration.rig import armar_wide_rig
 
     rig = armar_wide_rig().in_left_frame()
+    if dist is not None:
+        rig = dataclasses.replace(rig, left=dataclasses.replace(rig.left, dist=np.array(dist)))
     view = ViewGeometry.of(rig.left, np.eye(3), np.zeros(3))
     rng = np.random.default_rng(7)
     image = rng.integers(0, 256, (rig.left.size[1], rig.left.size[0]), dtype=np.uint8)

@@ -70,6 +70,40 @@ def test_project_thin_prism_model_matches_opencv() -> None:
     np.testing.assert_allclose(project(cam, X), ref.reshape(-1, 2), atol=1e-8)
 
 
+@pytest.mark.parametrize(
+    "dist",
+    [
+        [],
+        [-0.21, 0.37, 5e-4, 1.8e-3],  # the plumb bob: the short formula
+        [-0.21, 0.37, 5e-4, 1.8e-3, 0.01],
+        [-0.3, 0.1, 1e-3, -2e-3, 0.02, 0.05, -0.01, 0.003],
+        [-0.2, 0.05, 1e-3, 5e-4, 0.0, 0.0, 0.0, 0.0, 2e-3, -1e-3, 1.5e-3, 5e-4],
+    ],
+)
+def test_compiled_projection_equals_numpy_bit_for_bit(dist, monkeypatch) -> None:
+    """The numba loop is numpy's arithmetic in numpy's order: the tracker's results do not move.
+
+    Points behind, on and just in front of z = 0 and NaN points included.
+    """
+    import bimimic.calibration.rig as rig_module
+
+    cam = Camera(
+        np.array([[500, 0, 320], [0, 505, 240], [0, 0, 1.0]]),
+        dist,
+        np.eye(3),
+        np.zeros(3),
+        (640, 480),
+    )
+    X = np.random.default_rng(4).normal([0.0, 0.0, 1.0], 1.0, (3000, 3))
+    X[:5, 2], X[5:10, 2], X[10, 0] = 0.0, 1e-12, np.nan
+    compiled = rig_module.project_camera_points(cam, X)
+    monkeypatch.setattr(rig_module, "numba", None)
+    with np.errstate(all="ignore"):
+        reference = rig_module.project_camera_points(cam, X)
+    assert np.isnan(compiled[:11]).all()
+    np.testing.assert_array_equal(compiled, reference)
+
+
 def test_points_behind_camera_are_nan() -> None:
     cam = default_rig().in_left_frame().left
     uv = project(cam, np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 2.0]]))

@@ -486,7 +486,7 @@ def ncc_peak(
         if float(T[M > 0].std()) < 1.0:
             return None
         res = cv2.matchTemplate(right[Y0:Y1, X0:X1], T, cv2.TM_CCOEFF_NORMED, mask=M)
-    res = np.nan_to_num(res, nan=-1.0, posinf=-1.0, neginf=-1.0)
+    res[~np.isfinite(res)] = -1.0  # a flat window: no match there
     j, i = np.unravel_index(int(np.argmax(res)), res.shape)
     du = _parabola_peak(*res[j, i - 1 : i + 2]) if 0 < i < res.shape[1] - 1 else 0.0
     dv = _parabola_peak(*res[j - 1 : j + 2, i]) if 0 < j < res.shape[0] - 1 else 0.0

@@ -16,12 +16,13 @@ temporaries.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from bimimic.calibration.rig import Camera, brown_conrady, project_camera_points
+from bimimic.calibration.rig import Camera, brown_conrady, plumb_bob, project_camera_points
 
 try:
     import numba
@@ -30,30 +31,38 @@ except ImportError:  # pragma: no cover - numba is a declared dependency
 
 
 def _camera(R, t, K, d):  # pragma: no cover - compiled
-    """The camera as one tuple of floats: R (9), t (3), fx, skew, cx, fy, cy, k1..s4 (12).
+    """The camera as one tuple: R (9), t (3), fx, skew, cx, fy, cy, k1..s4 (12), plumb bob.
 
     Unpacked once per kernel call: reading R, K and the distortion out of
-    their arrays at every sample cost the loops half their time.
+    their arrays at every sample cost the loops half their time.  "Plumb
+    bob": only k1, k2, p1, p2 are non-zero (the ARMAR-III rig's model).
     """
+    plumb_bob = True
+    for k in range(4, 12):
+        plumb_bob = plumb_bob and d[k] == 0.0
     return (
         (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2]),
         (t[0], t[1], t[2]),
         (K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]),
         (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11]),
+        plumb_bob,
     )
 
 
 def _sample_at(x0, x1, x2, cam, image):  # pragma: no cover - compiled
     """One tracking-frame point's bilinear image value in [0, 1]; 0 behind or outside."""
     h, w = image.shape
-    R, t, K, d = cam
+    R, t, K, d, plumb_bob = cam
     k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d
     x = R[0] * x0 + R[1] * x1 + R[2] * x2 + t[0]
     y = R[3] * x0 + R[4] * x1 + R[5] * x2 + t[1]
     z = R[6] * x0 + R[7] * x1 + R[8] * x2 + t[2]
     if not z > 1e-9:  # behind the camera, or NaN
         return 0.0
-    xd, yd = _distort(x / z, y / z, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)
+    if plumb_bob:
+        xd, yd = _plumb_bob(x / z, y / z, k1, k2, p1, p2)
+    else:
+        xd, yd = _distort(x / z, y / z, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)
     u = K[0] * xd + K[1] * yd + K[2]
     v = K[3] * yd + K[4]
     if not (u >= 0.0 and v >= 0.0 and u <= w - 1.001 and v <= h - 1.001):
@@ -143,6 +152,7 @@ def _sphere_means_kernel(
 
 if numba is not None:
     _distort = numba.njit(cache=True, nogil=True, inline="always")(brown_conrady)
+    _plumb_bob = numba.njit(cache=True, nogil=True, inline="always")(plumb_bob)
     _camera = numba.njit(cache=True, nogil=True, inline="always")(_camera)
     _sample_at = numba.njit(cache=True, nogil=True, inline="always")(_sample_at)
     _sample_kernel = numba.njit(cache=True, nogil=True)(_sample_kernel)
@@ -226,9 +236,7 @@ def bilinear_lookup(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 def _kernel_args(view: ViewGeometry, image: np.ndarray) -> tuple | None:
     """(R, t, K, distortion[14], image) for the numba kernels; None where numpy must do it."""
-    d = np.zeros(14)
-    dist = np.asarray(view.camera.dist, np.float64).ravel()
-    d[: dist.size] = dist
+    d = view.camera.dist14
     if numba is None or d[12] != 0.0 or d[13] != 0.0 or image.dtype != np.uint8:
         return None  # no numba, a tilted sensor (tau_x, tau_y) or a float image
     return view.R, view.t, view.camera.K, d, np.ascontiguousarray(image)
@@ -312,18 +320,26 @@ def sphere_contour_means(
             ],
             axis=1,
         )
-    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
     out = np.zeros(c.shape[:2])
     _sphere_means_kernel(
         np.ascontiguousarray(c, np.float64),
         np.ascontiguousarray(r),
         np.ascontiguousarray(view.centre, np.float64),
-        np.cos(ang),
-        np.sin(ang),
+        *_circle(n),
         *args,
         out,
     )
     return out
+
+
+@functools.lru_cache(maxsize=8)
+def _circle(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of n angles round the circle (read-only: shared by every call)."""
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    cos, sin = np.cos(ang), np.sin(ang)
+    cos.setflags(write=False)
+    sin.setflags(write=False)
+    return cos, sin
 
 
 def contour_uv(

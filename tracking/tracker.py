@@ -346,7 +346,7 @@ class BodyTracker:
     def _fk(self, q: np.ndarray) -> dict[str, np.ndarray]:
         from bimimic.tracking.body.fk import forward_kinematics
 
-        return forward_kinematics(self.body, q).points
+        return forward_kinematics(self.body, q, rotations=False).points
 
     def state_to_q(self, state: np.ndarray) -> np.ndarray:
         """(P,12) tracker states -> (P,18) body configurations (theta1,2,7-9 neutral)."""
