@@ -190,6 +190,20 @@ def _job(
     )
 
 
+def _versions() -> dict[str, str]:
+    """The packages whose last bits the figures hang on (the filter is chaotic: a change
+    in the 16th digit of a projection moves a particle, and with it every later frame)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in ("numpy", "opencv-python-headless", "scipy", "numba"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "none"
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=120, help="frames tracked per recording (0: all)")
@@ -348,6 +362,7 @@ def main(argv: list[str] | None = None) -> int:
         "baseline_fps": round(n_frames / sum(r["base_wall"] for r in results), 2),
         "ms_per_frame_by_stage": {k: round(v, 2) for k, v in stages.items()},
         "per_task": per_task,
+        "versions": _versions(),
     }
     print(
         f"\ntracker : hand {summary['tracker_hand_mean_mm']} mm mean, {summary['tracker_hand_p95_mm']} mm p95, "
@@ -369,6 +384,7 @@ def main(argv: list[str] | None = None) -> int:
         f"coverage {summary['baseline_coverage']}, swaps {summary['baseline_swaps']} ({summary['baseline_swaps_hands_apart']} apart)"
     )
     print("ms per frame by stage:", summary["ms_per_frame_by_stage"])
+    print("packages:", ", ".join(f"{k} {v}" for k, v in summary["versions"].items()))
     if tmp is not None:
         tmp.cleanup()
     print(json.dumps(summary))
