@@ -42,29 +42,22 @@ def test_project_matches_opencv(rig_fn) -> None:
         np.testing.assert_allclose(project(cam, X), ref.reshape(-1, 2), atol=1e-8)
 
 
+def _camera_at_origin(fx: float, fy: float, cx: float, cy: float, dist) -> Camera:
+    """A 640x480 camera at the world origin, looking along +z."""
+    K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+    return Camera(K, np.asarray(dist, float), np.eye(3), np.zeros(3), (640, 480))
+
+
 def test_project_rational_model_matches_opencv() -> None:
-    dist = np.array([-0.3, 0.1, 1e-3, -2e-3, 0.02, 0.05, -0.01, 0.003])
-    cam = Camera(
-        np.array([[500, 0, 320], [0, 505, 240], [0, 0, 1.0]]),
-        dist,
-        np.eye(3),
-        np.zeros(3),
-        (640, 480),
-    )
+    cam = _camera_at_origin(500, 505, 320, 240, [-0.3, 0.1, 1e-3, -2e-3, 0.02, 0.05, -0.01, 0.003])
     X = np.random.default_rng(2).uniform([-0.5, -0.4, 1], [0.5, 0.4, 2], (200, 3))
     ref, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), cam.K, cam.dist)
     np.testing.assert_allclose(project(cam, X), ref.reshape(-1, 2), atol=1e-8)
 
 
 def test_project_thin_prism_model_matches_opencv() -> None:
-    dist = np.array([-0.2, 0.05, 1e-3, 5e-4, 0.0, 0.0, 0.0, 0.0, 2e-3, -1e-3, 1.5e-3, 5e-4])
-    cam = Camera(
-        np.array([[700, 0, 330], [0, 690, 250], [0, 0, 1.0]]),
-        dist,
-        np.eye(3),
-        np.zeros(3),
-        (640, 480),
-    )
+    dist = [-0.2, 0.05, 1e-3, 5e-4, 0.0, 0.0, 0.0, 0.0, 2e-3, -1e-3, 1.5e-3, 5e-4]
+    cam = _camera_at_origin(700, 690, 330, 250, dist)
     X = np.random.default_rng(3).uniform([-0.4, -0.3, 1], [0.4, 0.3, 2], (200, 3))
     ref, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), cam.K, cam.dist)
     np.testing.assert_allclose(project(cam, X), ref.reshape(-1, 2), atol=1e-8)
@@ -87,13 +80,7 @@ def test_compiled_projection_equals_numpy_bit_for_bit(dist, monkeypatch) -> None
     """
     import bimimic.calibration.rig as rig_module
 
-    cam = Camera(
-        np.array([[500, 0, 320], [0, 505, 240], [0, 0, 1.0]]),
-        dist,
-        np.eye(3),
-        np.zeros(3),
-        (640, 480),
-    )
+    cam = _camera_at_origin(500, 505, 320, 240, dist)
     X = np.random.default_rng(4).normal([0.0, 0.0, 1.0], 1.0, (3000, 3))
     X[:5, 2], X[5:10, 2], X[10, 0] = 0.0, 1e-12, np.nan
     compiled = rig_module.project_camera_points(cam, X)
