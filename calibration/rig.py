@@ -259,11 +259,17 @@ def plumb_bob(x, y, k1, k2, p1, p2):
     return xd, yd
 
 
+def only_plumb_bob(d) -> bool:
+    """Whether of OpenCV's 14 coefficients ``d`` only k1, k2, p1, p2 may be non-zero."""
+    for k in range(4, 12):
+        if d[k] != 0.0:
+            return False
+    return True
+
+
 def _project_kernel(X, K, d, distorted, out):  # pragma: no cover - compiled
     """:func:`project_camera_points`' numpy arithmetic per point, in the same order."""
-    plain = True  # only k1, k2, p1, p2 (the plumb bob)
-    for k in range(4, 12):
-        plain = plain and d[k] == 0.0
+    plain = _only_plumb_bob_jit(d)
     for n in range(X.shape[0]):
         z = X[n, 2]
         x = X[n, 0] / z
@@ -287,6 +293,7 @@ if numba is not None:
     # error_model numpy: x / 0 is inf or NaN, as numpy gives, not ZeroDivisionError
     _jit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
     _plumb_bob_jit = _jit(inline="always")(plumb_bob)
+    _only_plumb_bob_jit = _jit(inline="always")(only_plumb_bob)
     _brown_conrady_jit = _jit(inline="always")(brown_conrady)
     _project_kernel = _jit(_project_kernel)
 

@@ -22,7 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bimimic.calibration.rig import Camera, brown_conrady, plumb_bob, project_camera_points
+from bimimic.calibration.rig import (
+    Camera,
+    brown_conrady,
+    only_plumb_bob,
+    plumb_bob,
+    project_camera_points,
+)
 
 try:
     import numba
@@ -37,15 +43,12 @@ def _camera(R, t, K, d):  # pragma: no cover - compiled
     their arrays at every sample cost the loops half their time.  "Plumb
     bob": only k1, k2, p1, p2 are non-zero (the ARMAR-III rig's model).
     """
-    plumb_bob = True
-    for k in range(4, 12):
-        plumb_bob = plumb_bob and d[k] == 0.0
     return (
         (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2]),
         (t[0], t[1], t[2]),
         (K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]),
         (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11]),
-        plumb_bob,
+        _only_plumb_bob(d),
     )
 
 
@@ -153,6 +156,7 @@ def _sphere_means_kernel(
 if numba is not None:
     _distort = numba.njit(cache=True, nogil=True, inline="always")(brown_conrady)
     _plumb_bob = numba.njit(cache=True, nogil=True, inline="always")(plumb_bob)
+    _only_plumb_bob = numba.njit(cache=True, nogil=True, inline="always")(only_plumb_bob)
     _camera = numba.njit(cache=True, nogil=True, inline="always")(_camera)
     _sample_at = numba.njit(cache=True, nogil=True, inline="always")(_sample_at)
     _sample_kernel = numba.njit(cache=True, nogil=True)(_sample_kernel)
