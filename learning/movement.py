@@ -191,6 +191,17 @@ class LearnedMovement:
             shape_counts=shape_counts,
         )
 
+    def unshared_streams(self) -> list[Key]:
+        """The streams whose demonstrations have no more key points in all than their HMM has
+        states: nothing makes them share a state, so how many common key points they have
+        rests on where Baum-Welch happened to end (docs/LEARNING.md, "Two demonstrations are
+        few")."""
+        return [
+            key
+            for key, kps in self.key_points.items()
+            if sum(len(k) for k in kps) <= self.models[key].n_states
+        ]
+
     # ------------------------------------------------------------------ scoring
     def stream_scores(self, demo: Demonstration) -> dict[Key, tuple[float, int]]:
         """Per (arm, stream) of this model that the demo has: (log-likelihood of its key points, count)."""

@@ -48,6 +48,26 @@ def test_learn_coordination_recognize(model_file, demo_files, tmp_path, capsys):
     assert result["best"] == "pouring" and set(result["loglik"]) == {"pouring", "assembly"}
 
 
+def test_learn_notes_streams_whose_demonstrations_need_share_no_state(demo_files, tmp_path, capsys):
+    """Two demonstrations whose key points fit the HMM's states one each (docs/LEARNING.md):
+    the CLI says so on stderr, for exactly those streams (here 7 + 7 key points for 14
+    states, 5 + 5 for 10); three demonstrations (21 for 14, 15 for 10) need no note."""
+    out = tmp_path / "m.npz"
+    assert main(["learn", *map(str, demo_files[:2]), "-o", str(out), "--state-factor", "2"]) == 0
+    m = LearnedMovement.load(out)
+    err = capsys.readouterr().err
+    unshared = m.unshared_streams()
+    assert unshared  # 2 x max k states hold any two demonstrations' key points
+    for arm, stream in m.key_points:
+        named = f"the {arm} {stream} stream has" in err
+        assert named == ((arm, stream) in unshared)
+        total = sum(len(k) for k in m.key_points[(arm, stream)])
+        assert named == (total <= m.models[(arm, stream)].n_states)
+    assert main(["learn", *map(str, demo_files[:3]), "-o", str(out), "--state-factor", "2"]) == 0
+    assert LearnedMovement.load(out).unshared_streams() == []
+    assert "note:" not in capsys.readouterr().err
+
+
 def test_learn_options_and_config(demo_files, tmp_path):
     cfg = tmp_path / "config.toml"
     cfg.write_text("[key_points]\nposition_change_m = 0.06\n[learning]\nq = 1.0\n")

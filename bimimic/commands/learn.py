@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 HELP = "Learn one movement from demonstrations (.npz, hand-pose CSV, joint-position CSV, assembly .txt)."
 
@@ -87,4 +88,14 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"  temporal relations: {len(movement.relations)} (of {len(movement.all_relations)} ordered pairs)"
     )
+    for arm, stream in movement.unshared_streams():
+        model = movement.models[(arm, stream)]
+        total = sum(len(k) for k in movement.key_points[(arm, stream)])
+        print(
+            f"note: the {arm} {stream} stream has {total} key points in all for its "
+            f"{model.n_states} HMM states: nothing makes the demonstrations share a state, "
+            "so how many common key points it has may be chance; record more "
+            "demonstrations (or give fewer states: --states, --state-factor)",
+            file=sys.stderr,
+        )
     return 0
