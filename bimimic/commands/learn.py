@@ -30,7 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         metavar="F",
         help="HMM states N = ceil(F * max key points) when --states is not given "
-        "(default 1.5; 2 = the paper's)",
+        "(default 2, the paper's; 1.5 measured better and the built-in sample's: "
+        "docs/LEARNING.md)",
     )
     parser.add_argument("--init", choices=("paper", "segment"), help="HMM initialisation (segment)")
     parser.add_argument(
