@@ -542,6 +542,10 @@ def movement_summary(movement: Any) -> dict[str, Any]:
         "key_points": kp,
         "common_key_points": ckp,
         "relations": len(movement.relations),
+        # no more key points than HMM states: nothing made them share one (docs/LEARNING.md)
+        "unshared_streams": sorted(
+            f"{arm}/{stream}" for arm, stream in movement.unshared_streams()
+        ),
     }
 
 
@@ -861,6 +865,14 @@ def write_summary(state: RunState, total_s: float) -> tuple[Path, Path]:
                 f"{learn.info['common_key_points'].get(key, 0)} |"
             )
         lines.append("")
+        unshared = learn.info.get("unshared_streams", [])
+        if unshared:
+            lines.append(
+                f"Note: {', '.join(unshared)} had no more key points in all than HMM states, so "
+                "nothing made the demonstrations share a state and their common key points may "
+                "be chance: record more demonstrations (docs/LEARNING.md)."
+            )
+            lines.append("")
         lines.append(f"Temporal relations found: {learn.info.get('relations', 0)}.")
     table1 = state.out / FIG_DIR / "table1.md"
     if table1.exists():
