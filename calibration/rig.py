@@ -267,20 +267,26 @@ def only_plumb_bob(d) -> bool:
     return True
 
 
+def distort_point(x, y, d, plain):  # pragma: no cover - compiled
+    """One normalized point through OpenCV's model, ``d`` its first 12 coefficients (an
+    array or a tuple), ``plain`` = :func:`only_plumb_bob` of them: the compiled loops' one
+    distortion (``project_camera_points`` here, ``tracking.contour``'s look-ups)."""
+    if plain:
+        return _plumb_bob_jit(x, y, d[0], d[1], d[2], d[3])
+    return _brown_conrady_jit(
+        x, y, d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11]
+    )
+
+
 def _project_kernel(X, K, d, distorted, out):  # pragma: no cover - compiled
     """:func:`project_camera_points`' numpy arithmetic per point, in the same order."""
-    plain = _only_plumb_bob_jit(d)
+    plain = only_plumb_bob_jit(d)
     for n in range(X.shape[0]):
         z = X[n, 2]
         x = X[n, 0] / z
         y = X[n, 1] / z
         if distorted:
-            if plain:
-                x, y = _plumb_bob_jit(x, y, d[0], d[1], d[2], d[3])
-            else:
-                x, y = _brown_conrady_jit(
-                    x, y, d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11]
-                )
+            x, y = distort_point_jit(x, y, d, plain)
         if z <= 1e-9:
             out[n, 0] = np.nan
             out[n, 1] = np.nan
@@ -289,12 +295,15 @@ def _project_kernel(X, K, d, distorted, out):  # pragma: no cover - compiled
             out[n, 1] = K[1, 1] * y + K[1, 2]
 
 
+#: the compiled forms, for the loops of other modules too (None without numba)
+only_plumb_bob_jit = distort_point_jit = None
 if numba is not None:
     # error_model numpy: x / 0 is inf or NaN, as numpy gives, not ZeroDivisionError
     _jit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
     _plumb_bob_jit = _jit(inline="always")(plumb_bob)
-    _only_plumb_bob_jit = _jit(inline="always")(only_plumb_bob)
     _brown_conrady_jit = _jit(inline="always")(brown_conrady)
+    only_plumb_bob_jit = _jit(inline="always")(only_plumb_bob)
+    distort_point_jit = _jit(inline="always")(distort_point)
     _project_kernel = _jit(_project_kernel)
 
 

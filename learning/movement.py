@@ -191,16 +191,16 @@ class LearnedMovement:
             shape_counts=shape_counts,
         )
 
-    def unshared_streams(self) -> list[Key]:
-        """The streams whose demonstrations have no more key points in all than their HMM has
-        states: nothing makes them share a state, so how many common key points they have
-        rests on where Baum-Welch happened to end (docs/LEARNING.md, "Two demonstrations are
-        few")."""
-        return [
-            key
+    def unshared_streams(self) -> dict[Key, tuple[int, int]]:
+        """(key points in all, HMM states) of the streams whose demonstrations have no more
+        key points than their HMM has states: nothing makes them share a state, so how many
+        common key points they have rests on where Baum-Welch happened to end
+        (docs/LEARNING.md, "Two demonstrations are few")."""
+        counts = {
+            key: (sum(len(k) for k in kps), self.models[key].n_states)
             for key, kps in self.key_points.items()
-            if sum(len(k) for k in kps) <= self.models[key].n_states
-        ]
+        }
+        return {key: c for key, c in counts.items() if c[0] <= c[1]}
 
     # ------------------------------------------------------------------ scoring
     def stream_scores(self, demo: Demonstration) -> dict[Key, tuple[float, int]]:

@@ -68,7 +68,7 @@ def test_learn_notes_streams_whose_demonstrations_need_share_no_state(demo_files
 
     assert movement_summary(m)["unshared_streams"] == sorted(f"{a}/{s}" for a, s in unshared)
     assert main(["learn", *map(str, demo_files[:3]), "-o", str(out), "--state-factor", "2"]) == 0
-    assert LearnedMovement.load(out).unshared_streams() == []
+    assert LearnedMovement.load(out).unshared_streams() == {}
     assert "note:" not in capsys.readouterr().err
 
 

@@ -24,9 +24,8 @@ import numpy as np
 
 from bimimic.calibration.rig import (
     Camera,
-    brown_conrady,
-    only_plumb_bob,
-    plumb_bob,
+    distort_point_jit,
+    only_plumb_bob_jit,
     project_camera_points,
 )
 
@@ -48,7 +47,7 @@ def _camera(R, t, K, d):  # pragma: no cover - compiled
         (t[0], t[1], t[2]),
         (K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]),
         (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11]),
-        _only_plumb_bob(d),
+        only_plumb_bob_jit(d),
     )
 
 
@@ -56,16 +55,12 @@ def _sample_at(x0, x1, x2, cam, image):  # pragma: no cover - compiled
     """One tracking-frame point's bilinear image value in [0, 1]; 0 behind or outside."""
     h, w = image.shape
     R, t, K, d, plumb_bob = cam
-    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d
     x = R[0] * x0 + R[1] * x1 + R[2] * x2 + t[0]
     y = R[3] * x0 + R[4] * x1 + R[5] * x2 + t[1]
     z = R[6] * x0 + R[7] * x1 + R[8] * x2 + t[2]
     if not z > 1e-9:  # behind the camera, or NaN
         return 0.0
-    if plumb_bob:
-        xd, yd = _plumb_bob(x / z, y / z, k1, k2, p1, p2)
-    else:
-        xd, yd = _distort(x / z, y / z, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)
+    xd, yd = distort_point_jit(x / z, y / z, d, plumb_bob)
     u = K[0] * xd + K[1] * yd + K[2]
     v = K[3] * yd + K[4]
     if not (u >= 0.0 and v >= 0.0 and u <= w - 1.001 and v <= h - 1.001):
@@ -154,9 +149,6 @@ def _sphere_means_kernel(
 
 
 if numba is not None:
-    _distort = numba.njit(cache=True, nogil=True, inline="always")(brown_conrady)
-    _plumb_bob = numba.njit(cache=True, nogil=True, inline="always")(plumb_bob)
-    _only_plumb_bob = numba.njit(cache=True, nogil=True, inline="always")(only_plumb_bob)
     _camera = numba.njit(cache=True, nogil=True, inline="always")(_camera)
     _sample_at = numba.njit(cache=True, nogil=True, inline="always")(_sample_at)
     _sample_kernel = numba.njit(cache=True, nogil=True)(_sample_kernel)

@@ -89,12 +89,10 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"  temporal relations: {len(movement.relations)} (of {len(movement.all_relations)} ordered pairs)"
     )
-    for arm, stream in movement.unshared_streams():
-        model = movement.models[(arm, stream)]
-        total = sum(len(k) for k in movement.key_points[(arm, stream)])
+    for (arm, stream), (total, n_states) in movement.unshared_streams().items():
         print(
             f"note: the {arm} {stream} stream has {total} key points in all for its "
-            f"{model.n_states} HMM states: nothing makes the demonstrations share a state, "
+            f"{n_states} HMM states: nothing makes the demonstrations share a state, "
             "so how many common key points it has may be chance; record more "
             "demonstrations (or give fewer states: --states, --state-factor)",
             file=sys.stderr,
