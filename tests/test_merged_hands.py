@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from bimimic.tracking.merged import inscribed_discs, split_touching
+from bimimic.tracking.merged import cut_along_edges, inscribed_discs, split_touching
 from bimimic.tracking.skin import find_blobs
 
 
@@ -49,6 +49,60 @@ def test_one_hand_or_a_small_blob_is_left_alone():
     assert split_touching(pair, (60, 50, 230, 190), min_area=1e5) is None
     # outside the box nothing is looked at
     assert split_touching(pair, (0, 0, 40, 40), min_area=500) is None
+
+
+def _board_and_hand(hand_grey: int, rim: bool):
+    """A skin-coloured board (grey 180) with a hand (a capsule) in front of its lower edge,
+    the hand half over the board: one skin blob.  Returns the grey image, the mask, the
+    hand's own mask."""
+    rng = np.random.default_rng(0)
+    grey = np.full((240, 320), 90, np.float64)  # the background, not skin
+    mask = np.zeros((240, 320), np.uint8)
+    cv2.rectangle(mask, (120, 40), (200, 130), 255, -1)
+    grey[mask > 0] = 180
+    hand = _hand(mask, (130, 130), (170, 140), 13)
+    grey[hand > 0] = hand_grey
+    if rim:  # the hand's outline, darker where it turns away from the light
+        edge = cv2.morphologyEx(hand, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
+        grey[edge > 0] -= 30
+    grey += rng.normal(0.0, 2.0, grey.shape)  # sensor noise
+    return np.clip(grey, 0, 255).astype(np.uint8), mask | hand, hand
+
+
+def test_a_hand_merged_with_a_board_is_cut_out_along_its_outline():
+    """The hand is 30 grey levels darker than the board: cut along the grey edges inside
+    the blob, it is a blob of its own, centred on the hand (the merged blob's centroid lies
+    ~30 px off), and the board is another."""
+    for rim in (False, True):
+        grey, mask, hand = _board_and_hand(150, rim)
+        assert len(find_blobs(mask)) == 1
+        merged = find_blobs(mask).centroids[0]
+        truth = np.argwhere(hand > 0).mean(axis=0)[::-1]
+        assert np.linalg.norm(merged - truth) > 25.0
+        out = cut_along_edges(mask, grey, min_area=1000, edge_step=25.0)
+        assert out is not None
+        cut, region = out
+        assert region[mask > 0].all() and not region[mask == 0].any()
+        assert not (cut & ~mask).any()  # pixels only leave
+        blobs = find_blobs(cut)
+        assert len(blobs) == 2
+        d = np.linalg.norm(blobs.centroids - truth[None], axis=1)
+        assert d.min() < 3.0
+        # the hand's piece keeps most of the hand: only its rim is cut
+        k = int(np.argmin(d))
+        assert blobs.areas[k] > 0.6 * (hand > 0).sum()
+
+
+def test_a_blob_of_one_shade_or_a_small_one_is_not_cut():
+    """A hand the board's own shade has no edge inside the blob, and stays one with it (the
+    cut takes its outer rim only); a blob under min_area is not looked at."""
+    grey, mask, _ = _board_and_hand(180, False)
+    cut, _ = cut_along_edges(mask, grey, min_area=1000, edge_step=25.0)
+    blobs = find_blobs(cut)
+    assert len(blobs) == 1
+    assert blobs.areas[0] > 0.9 * (mask > 0).sum()
+    grey, mask, _ = _board_and_hand(150, True)
+    assert cut_along_edges(mask, grey, min_area=1e5, edge_step=25.0) is None
 
 
 def test_a_poster_touching_the_face_is_cut_off_the_head():
@@ -248,6 +302,9 @@ def test_bad_new_options_are_clear_errors():
         ({"identity": {"speck_near_m": -1.0}}, "speck_near_m must be >= 0"),
         ({"identity": {"speck_radius_h": "small"}}, "speck_radius_h must be float"),
         ({"identity": {"face_layer": "yes"}}, "face_layer must be 'off', 'add' or 'replace'"),
+        ({"identity": {"merged_radius_h": 0.2}}, r"merged_radius_h must be in \(0, 0.1\)"),
+        ({"identity": {"edge_step": 0}}, "edge_step must be positive"),
+        ({"identity": {"edge_cut_at_start": "on"}}, "edge_cut_at_start must be bool"),
         # a value of the wrong type is an error, not silently truthy or truncated
         ({"identity": {"static_layer": "yes"}}, r"static_layer must be bool .* got 'yes'"),
         ({"filter": {"reinit_needs_hands_lost": 1}}, "reinit_needs_hands_lost must be bool"),

@@ -80,15 +80,20 @@ def test_a_hand_merged_with_a_board_at_the_start_is_found_by_the_second_start(
 
     starts = []
 
-    def right_error(check_s: float) -> np.ndarray:
-        opts = TrackerOptions.from_dict({"identity": {"start_check_s": check_s}})
+    def right_error(check_s: float, edge_cut: bool = False) -> np.ndarray:
+        # the cut along the edges at the start finds this hand on the first frame (the
+        # last lines); off, the start takes the merged blob and the check has work to do
+        opts = TrackerOptions.from_dict(
+            {"identity": {"start_check_s": check_s, "edge_cut_at_start": edge_cut}}
+        )
         out = track_recording(rec, opts, seed=0)
         starts.append(out.demo.meta["start"])
         p = out.positions.points["right_hand"]
         return 1000 * np.linalg.norm(p - gt.points["right_hand"][: len(p)], axis=1)
 
     # the first start took the merged blob
-    tracker = BodyTracker(rec.rig, rec.meta["body_height_m"], TrackerOptions(), 0, rec.fps)
+    no_cut = TrackerOptions.from_dict({"identity": {"edge_cut_at_start": False}})
+    tracker = BodyTracker(rec.rig, rec.meta["body_height_m"], no_cut, 0, rec.fps)
     for i, t, left, right in rec.frames(0, 1):
         tracker.step(i, t, left, right)
     assert tracker.start_doubt
@@ -96,6 +101,13 @@ def test_a_hand_merged_with_a_board_at_the_start_is_found_by_the_second_start(
     assert np.nanmean(right_error(1.0)[20:]) < 40.0
     assert starts == ["first", "second, hands capped (a start hand was merged)"]
     assert TrackerOptions().identity.start_check_s == 1.0
+    # with the defaults the hand is cut out of the strip at once: nothing left to check
+    tracker = BodyTracker(rec.rig, rec.meta["body_height_m"], TrackerOptions(), 0, rec.fps)
+    for i, t, left, right in rec.frames(0, 1):
+        tracker.step(i, t, left, right)
+    assert not tracker.start_doubt
+    assert np.nanmean(right_error(1.0, edge_cut=True)[20:]) < 40.0
+    assert starts[-1] == "first"
 
 
 def test_the_check_is_reproducible_and_survives_a_recording_shorter_than_it(
@@ -108,7 +120,9 @@ def test_the_check_is_reproducible_and_survives_a_recording_shorter_than_it(
 
     folder = make_recording(tmp_path / "p02", "pouring", 13, frames=20, demo_no=2, benchmark=True)
     rec = open_recording(folder)
-    runs = [track_recording(rec, TrackerOptions(), seed=np.random.default_rng(7)) for _ in range(2)]
+    # the edge cut off, so that the start is doubtful (the test above)
+    opts = TrackerOptions.from_dict({"identity": {"edge_cut_at_start": False}})
+    runs = [track_recording(rec, opts, seed=np.random.default_rng(7)) for _ in range(2)]
     for out in runs:
         assert out.frames_tracked == 20
         assert out.demo.meta["start"] != "first"  # checked, though the recording is short

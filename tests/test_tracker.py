@@ -628,6 +628,30 @@ def test_a_hand_taken_from_a_board_at_the_start_is_handed_over_once_it_moves(
     assert max(late_error(1.0, s) for s in (0, 1)) < 0.1
 
 
+def test_a_start_hand_merged_with_a_board_is_cut_out_along_its_outline(tmp_path: Path) -> None:
+    """Synthetic seed 2000, unscrewing no. 5 (as the benchmark renders it): the right hand
+    rests, for its first 78 frames, in front of a pink board between arm and torso, one
+    blob with it in both views (0.045 H, where a hand's is at most 0.028 H), its centroid
+    28 px high and its pair 19 cm too deep.  Without the cut the track stays on that
+    point (measured 0.16-0.17 m over frames 5-39 under tracker seeds 0-2, though the start
+    is checked against a second).  Cut along the grey edges inside the blob, the hand is
+    a piece of its own in each view, paired at its depth (5 mm under seeds 0-2)."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(
+        tmp_path / "u05", "unscrewing", 2000, frames=40, demo_no=5, benchmark=True
+    )
+    rec = open_recording(folder)
+
+    def error(cut: bool, seed: int) -> float:
+        opts = {"identity": {"edge_cut_at_start": cut}}
+        e = _hand_errors(track_recording(rec, TrackerOptions.from_dict(opts), seed=seed), folder)
+        return float(np.nanmean(e["right"][5:]))
+
+    assert error(False, 0) > 0.1  # the control: the merged blob's point all along
+    assert max(error(True, s) for s in (0, 1)) < 0.03
+
+
 def test_a_hand_track_come_to_rest_on_a_board_is_handed_over_to_the_moving_hand(
     tmp_path: Path,
 ) -> None:
@@ -639,15 +663,22 @@ def test_a_hand_track_come_to_rest_on_a_board_is_handed_over_to_the_moving_hand(
     counts (0.5-0.6 m off over frames 48-59).  A track that came to rest, on skin that has
     been skin since the first frame, is handed over like one that never moved: at frame
     ~42 or ~55 (tracker seeds 1 and 0; when depends on the packages' last bits), then
-    within a centimetre.  The start's check is off in both: a second start finds this
-    hand from the start (tests/test_start_check.py), and this test is about the hand-over."""
+    within a centimetre.  The start's check and its cut along the edges are off in both:
+    either finds this hand from the start (tests/test_start_check.py), and this test is
+    about the hand-over."""
     from bimimic.capture.recording import open_recording
 
     folder = make_recording(tmp_path / "p02", "pouring", 13, frames=75, demo_no=2, benchmark=True)
     rec = open_recording(folder)
 
     def late_error(again_s: float, seed: int) -> float:
-        opts = {"identity": {"still_again_s": again_s, "start_check_s": 0.0}}
+        opts = {
+            "identity": {
+                "still_again_s": again_s,
+                "start_check_s": 0.0,
+                "edge_cut_at_start": False,
+            }
+        }
         return _late_error(rec, folder, opts, seed, 60)
 
     assert late_error(0.0, 0) > 0.3  # the control: the board all along

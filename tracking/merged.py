@@ -113,3 +113,42 @@ def inscribed_discs(mask: np.ndarray, min_area: float) -> np.ndarray:
         sub = out[y : y + h, x : x + w]
         sub[(blob > 0) & ~disc] = 0
     return out
+
+
+def cut_along_edges(
+    mask: np.ndarray, grey: np.ndarray, min_area: float, edge_step: float
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The mask with each blob of ``min_area`` px or more cut along the grey edges inside it.
+
+    A hand in front of a skin-coloured board is one skin blob with it, but
+    the hand's outline against the board is an edge in the grey image (the
+    two differ in shade, and the hand's rim is darker).  Pixels where the
+    3x3 Sobel's magnitude reaches that of a straight step of ``edge_step``
+    grey levels leave the blob, and an opening by 3 x 3 removes the threads left
+    between the parts.  Returns the cut mask and where the cut blobs lay
+    (bool); None where no blob is that large.
+    """
+    n, labels, stats, _ = components((mask > 0).astype(np.uint8))
+    out, region = None, None
+    H, W = mask.shape
+    for k in range(1, n):
+        if stats[k, cv2.CC_STAT_AREA] < min_area:
+            continue
+        x, y, w, h = (int(v) for v in stats[k, :4])
+        # one pixel of margin, so the Sobel sees the blob's outer rim
+        x0, y0, x1, y1 = max(x - 1, 0), max(y - 1, 0), min(x + w + 1, W), min(y + h + 1, H)
+        g = grey[y0:y1, x0:x1]
+        gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
+        gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
+        # the magnitude, not IVT's max(|gx|, |gy|), so that a diagonal outline counts alike
+        strong = cv2.magnitude(gx, gy) >= 4.0 * edge_step
+        blob = labels[y0:y1, x0:x1] == k
+        part = (blob & ~strong).astype(np.uint8)
+        part = cv2.morphologyEx(part, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        if out is None:
+            out, region = mask.copy(), np.zeros(mask.shape, bool)
+        sub = out[y0:y1, x0:x1]
+        sub[blob] = 0
+        sub[part > 0] = 255
+        region[y0:y1, x0:x1] |= blob
+    return None if out is None else (out, region)

@@ -218,6 +218,14 @@ class IdentityOptions:
     start_check_s: float = 1.0
     start_check_radius_h: float = 0.034
     start_check_margin: float = 0.08
+    #: a start hand larger than ``merged_radius_h`` (a hand's blob is at most
+    #: 0.028 H on its own: 180 arm starts of seeds 1000-3000 and 11-13), or none,
+    #: or a speck, is looked for again in the masks cut along the grey edges
+    #: inside their large blobs (a grey step of ``edge_step`` levels), and cut out
+    #: so every frame while it rests where it started (``tracker._hands_cut_by_edges``)
+    edge_cut_at_start: bool = True
+    merged_radius_h: float = 0.028
+    edge_step: float = 25.0
     acquire_m: float = 0.4  # a lost hand is re-acquired within this of the model's hand
     #: ... but never at a point this near a point a tracked hand took (0 = off)
     acquire_apart_m: float = 0.12
@@ -266,6 +274,10 @@ class IdentityOptions:
             raise ValueError(f"start_check_s must be >= 0 (0 = off), got {self.start_check_s}")
         if not self.start_check_margin >= 0:
             raise ValueError(f"start_check_margin must be >= 0, got {self.start_check_margin}")
+        if not 0 < self.merged_radius_h < 0.1:
+            raise ValueError(f"merged_radius_h must be in (0, 0.1), got {self.merged_radius_h}")
+        if not self.edge_step > 0:
+            raise ValueError(f"edge_step must be positive (grey levels), got {self.edge_step}")
 
 
 @dataclass

@@ -52,7 +52,7 @@ from bimimic.tracking.likelihood import (
     nearest_on_segment,
     partitioned_log_likelihood,
 )
-from bimimic.tracking.merged import inscribed_discs, split_touching
+from bimimic.tracking.merged import cut_along_edges, inscribed_discs, split_touching
 from bimimic.tracking.options import PIXEL_OPTIONS_WIDTH, SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
 from bimimic.tracking.region import hand_on_skin, region_term, skin_closeness
@@ -264,6 +264,8 @@ class BodyTracker:
         #: per arm, while its hand has not moved since the start
         self._still: dict[str, _Stillness | None] = dict.fromkeys(ARMS)
         self._persist: list[np.ndarray | None] = [None, None]  # uint16 runs of skin frames
+        #: per arm, whether its hand was cut out of a board at the start (``_hands_cut_by_edges``)
+        self._edge_cut: dict[str, bool] = dict.fromkeys(ARMS, False)
         self._static_skin: np.ndarray | None = None  # left image: skin that was background
         self._raw_left_mask: np.ndarray | None = None  # this frame's, static skin included
         #: left image: skin in every frame since the first (one with no skin skipped)
@@ -1187,6 +1189,108 @@ class BodyTracker:
             assignment[arm] = len(obs) + j
         return obs.concat(pairs.subset(keep)), assignment
 
+    def _hands_cut_by_edges(
+        self, masks: tuple[np.ndarray, np.ndarray], obs: StereoBlobs, assignment: dict[str, int]
+    ) -> tuple[StereoBlobs, dict[str, int]] | None:
+        """Start hands merged with skin-coloured background, cut out of it along the grey edges.
+
+        A hand resting in front of a skin-coloured board is one blob with it
+        in both views: larger than a hand (``merged_radius_h``), its centroid
+        between the two and its pair's depth toward the board's, or too
+        large to be taken at all (a speck or nothing is).  The hand's outline
+        is an edge in the grey image, so cut along the edges inside the
+        large blobs (``merged.cut_along_edges``) the hand is a piece of its
+        own in each view.  A merged hand becomes the nearest hand-sized piece
+        paired within its blob in both views and not behind it (the board is
+        behind the person); a missing hand (or a speck) the piece the first
+        look's rules take.  Returns the pairs with the new ones appended and
+        the assignment, with the arms found in ``self._edge_cut`` (None: none).
+        """
+        io = self.opts.identity
+        H = self.body.height_m
+        big = io.merged_radius_h * H
+        merged = [a for a in ARMS if a in assignment and obs.radius_m[assignment[a]] > big]
+        missing = [
+            a for a in ARMS if a not in assignment or obs.radius_m[assignment[a]] < self._speck_m
+        ]
+        if not merged and not missing:
+            return None
+        head = assignment["head"]
+        head_z = float(obs.points[head, 2])
+        f = float(self.track_rig.left.K[0, 0])
+        min_area = np.pi * (big * f / head_z) ** 2  # larger than a hand at the person's depth
+        cuts = [
+            cut_along_edges(m, g, min_area, io.edge_step)
+            for m, g in zip(masks, self._greys, strict=True)
+        ]
+        if all(c is None for c in cuts):
+            return None
+        cut = tuple(m if c is None else c[0] for m, c in zip(masks, cuts, strict=True))
+        cbl, cbr = (find_blobs(m, self.opts.skin) for m in cut)
+        pairs = self._stereo(cbl, cbr, self._greys, cut, None, self._depth_window(head_z))
+        if not len(pairs):
+            return None
+        # each pair's blob centroid per view (NaN: a one-view pair), and whether both
+        # lie in a blob that was cut (a piece, not a blob that was whole anyway)
+        uv, piece = [], np.ones(len(pairs), bool)
+        for b, index, c in ((cbl, pairs.left_index, cuts[0]), (cbr, pairs.right_index, cuts[1])):
+            at = np.full((len(pairs), 2), np.nan)
+            ok = index >= 0
+            at[ok] = b.centroids[index[ok]]
+            uv.append(at)
+            piece &= ok & (c is not None)
+            if c is not None:
+                h, w = c[1].shape
+                px = np.round(np.nan_to_num(at)).astype(int)
+                inside = (px[:, 0] >= 0) & (px[:, 0] < w) & (px[:, 1] >= 0) & (px[:, 1] < h)
+                piece &= inside & c[1][np.clip(px[:, 1], 0, h - 1), np.clip(px[:, 0], 0, w - 1)]
+        sized = (
+            piece
+            & (pairs.radius_m >= max(HAND_RADIUS_H[0] * H, self._speck_m))
+            & (pairs.radius_m <= big)
+            & (pairs.elongation <= io.max_hand_elongation)
+        )
+        taken = {a: obs.points[assignment[a]] for a in ARMS if a in assignment}
+
+        def apart(arm: str) -> np.ndarray:
+            """(K,) whether each pair lies clear of the other hands' points."""
+            ok = np.ones(len(pairs), bool)
+            for a, p in taken.items():
+                if a != arm:
+                    ok &= np.linalg.norm(pairs.points - p, axis=1) >= io.acquire_apart_m
+            return ok
+
+        new: dict[str, int] = {}
+        for arm in merged:
+            k = assignment[arm]
+            old = obs.points[k]
+            r_px = obs.radius_m[k] * f / old[2]  # the merged blob's radius, as seen
+            within = np.ones(len(pairs), bool)
+            for cam, view in enumerate(self.views):
+                at = project_points(view, old[None, None, :])[0, 0]
+                within &= np.linalg.norm(uv[cam] - at[None], axis=1) <= 1.5 * r_px
+            ok = np.flatnonzero(sized & within & apart(arm) & (pairs.points[:, 2] <= old[2] + 0.02))
+            if len(ok):
+                new[arm] = int(ok[np.argmin(pairs.points[ok, 2])])
+        idx = np.flatnonzero(sized)
+        if missing and len(idx):
+            found = self._hands_for_head(
+                pairs.subset(idx).concat(obs.subset(np.arange(len(obs)) == head)), len(idx)
+            )
+            for arm in missing:
+                if arm in found and apart(arm)[idx[found[arm]]]:
+                    new[arm] = int(idx[found[arm]])
+        if not new:
+            return None
+        self._release_blobs((cbl, cbr), pairs, new)
+        for arm in new:
+            self._edge_cut[arm] = True
+        keep = np.array(list(new.values()), dtype=np.intp)
+        assignment = dict(assignment)
+        for j, arm in enumerate(new):
+            assignment[arm] = len(obs) + j
+        return obs.concat(pairs.subset(keep)), assignment
+
     def _hands_for_head(self, obs: StereoBlobs, head: int) -> dict[str, int]:
         """The head plus the hands that fit it, as a start takes them (``start_hand_radius_h``)."""
         io = self.opts.identity
@@ -1346,6 +1450,57 @@ class BodyTracker:
             out = split_touching(m, (lo[0], lo[1], hi[0] + 1, hi[1] + 1), min_area)
             any_cut |= out is not None
             cut.append(m if out is None else out)
+        if not any_cut:
+            return None
+        bl, br = (find_blobs(m, self._skin) for m in cut)
+        return self._stereo(bl, br, greys, tuple(cut), None, window)
+
+    def _hand_pairs_edge_cut(self, masks, greys, pred, window) -> StereoBlobs | None:
+        """Blob pairs with the blob round a start hand merged with a board cut along its edges.
+
+        For the arms :meth:`_hands_cut_by_edges` found, while the hand rests
+        where it started (``_still``; a moving hand's pieces pair at wrong
+        depths as the cut differs between the views) and while it lies in a
+        blob larger than a hand: the masks within two hand lengths of the
+        predicted hand are cut as at the start.  An arm whose hand moved or
+        left the large blob is done with.  None where nothing was cut.
+        """
+        io = self.opts.identity
+        f = float(self.track_rig.left.K[0, 0])
+        cut, any_cut = list(masks), False
+        for arm in ARMS:
+            if not self._edge_cut[arm]:
+                continue
+            still = self._still.get(arm)
+            if arm not in self.ids.tracks or still is None or still.again:
+                self._edge_cut[arm] = False
+                continue
+            hand = pred[f"{arm}_hand"][0]
+            z = max(float(hand[2]), 0.1)
+            r = 2.0 * self.body.lengths["hand"] * f / z
+            min_area = np.pi * (io.merged_radius_h * self.body.height_m * f / z) ** 2
+            merged_here = False
+            for cam, m in enumerate(masks):
+                uv = project_points(self.views[cam], hand[None, None, :])[0, 0]
+                if not np.isfinite(uv).all():
+                    continue
+                h, w = m.shape
+                x0, y0 = max(int(uv[0] - r), 0), max(int(uv[1] - r), 0)
+                x1, y1 = min(int(uv[0] + r) + 1, w), min(int(uv[1] + r) + 1, h)
+                if x1 - x0 < 3 or y1 - y0 < 3:
+                    continue
+                out = cut_along_edges(
+                    cut[cam][y0:y1, x0:x1], greys[cam][y0:y1, x0:x1], min_area, io.edge_step
+                )
+                if out is None:
+                    continue
+                merged_here |= cam == 0
+                if cut[cam] is masks[cam]:
+                    cut[cam] = masks[cam].copy()
+                cut[cam][y0:y1, x0:x1] = out[0]
+                any_cut = True
+            if not merged_here:
+                self._edge_cut[arm] = False  # the hand left what it was merged with
         if not any_cut:
             return None
         bl, br = (find_blobs(m, self._skin) for m in cut)
@@ -1637,6 +1792,7 @@ class BodyTracker:
         obs = self._stereo(bl, br, self._greys, masks, expected, window)
         started_now = False
         if self.pf is None:
+            self._edge_cut = dict.fromkeys(ARMS, False)
             first = obs
             obs, assignment, from_cut = self._initial_look(bl, br, masks, obs, (left, right))
             if "head" not in assignment:
@@ -1668,6 +1824,11 @@ class BodyTracker:
             ]
             if person_masks is not None and missing and io.person_skin_look:
                 more = self._hands_in_person_skin(person_masks, obs, assignment, missing)
+                if more is not None:
+                    obs, assignment = more
+                    self._start(obs, assignment, origin)
+            if io.edge_cut_at_start:
+                more = self._hands_cut_by_edges(masks, obs, assignment)
                 if more is not None:
                     obs, assignment = more
                     self._start(obs, assignment, origin)
@@ -1734,6 +1895,9 @@ class BodyTracker:
                 pieces.append((layer, False, io.depth_noise_m))
             if io.split_touching:
                 split = self._hand_pairs_split(masks, self._greys, pred, window)
+                pieces.append((split, True, io.depth_noise_m))
+            if any(self._edge_cut.values()):
+                split = self._hand_pairs_edge_cut(masks, self._greys, pred, window)
                 pieces.append((split, True, io.depth_noise_m))
             depth_noise = np.full(len(obs), io.depth_noise_m)
             n_whole = len(obs)
