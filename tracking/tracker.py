@@ -1203,8 +1203,9 @@ class BodyTracker:
         own in each view.  A merged hand becomes the nearest hand-sized piece
         paired within its blob in both views and not behind it (the board is
         behind the person); a missing hand (or a speck) the piece the first
-        look's rules take.  Returns the pairs with the new ones appended and
-        the assignment, with the arms found in ``self._edge_cut`` (None: none).
+        look's rules take.  The arms found are marked in ``self._edge_cut``
+        (:meth:`_hand_pairs_edge_cut` goes on cutting for them).  Returns the
+        pairs with the new ones appended and the assignment (None: none found).
         """
         io = self.opts.identity
         H = self.body.height_m
