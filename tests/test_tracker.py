@@ -682,8 +682,8 @@ def test_a_hand_track_come_to_rest_on_a_board_is_handed_over_to_the_moving_hand(
         return _late_error(rec, folder, opts, seed, 60)
 
     assert late_error(0.0, 0) > 0.3  # the control: the board all along
-    assert max(late_error(1.0, s) for s in (0, 1)) < 0.06
-    assert TrackerOptions().identity.still_again_s == 1.0
+    assert max(late_error(0.5, s) for s in (0, 1)) < 0.06
+    assert TrackerOptions().identity.still_again_s == 0.5
 
 
 def test_a_hand_at_rest_in_front_of_a_board_keeps_its_track(tmp_path: Path) -> None:

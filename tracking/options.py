@@ -130,8 +130,9 @@ class IdentityOptions:
     #: 15 cm or more in front of it (body frame): the start's point drifted from
     #: a merged blob's centre onto the skin-coloured board behind the hand,
     #: which the track then keeps as the person's skin (0 = off: only the
-    #: stillness since the start counts)
-    still_again_s: float = 1.0
+    #: stillness since the start counts; 1 s until the 17th session, 0.5 s fixed
+    #: two recordings of 165 and changed no other, docs/TRACKING.md)
+    still_again_s: float = 0.5
     handover_frames: int = 3
     #: the blobs picked at initialisation leave the static map only where they
     #: have the person's own colours (not the piece of a box a hand merged with)
