@@ -216,6 +216,18 @@ class _Timers:
         return t
 
 
+def _with_new_hands(
+    obs: StereoBlobs, assignment: dict[str, int], pairs: StereoBlobs, new: dict[str, int]
+) -> tuple[StereoBlobs, dict[str, int]]:
+    """``obs`` with the pairs ``new`` (arm -> index into ``pairs``) appended, and the
+    assignment with those arms pointing at them."""
+    keep = np.array(list(new.values()), dtype=np.intp)
+    assignment = dict(assignment)
+    for j, arm in enumerate(new):
+        assignment[arm] = len(obs) + j
+    return obs.concat(pairs.subset(keep)), assignment
+
+
 class BodyTracker:
     """Frame-by-frame tracker of one person in front of a calibrated stereo rig."""
 
@@ -1183,11 +1195,7 @@ class BodyTracker:
         if not new:
             return None
         self._release_blobs(tuple(person_blobs), pairs, new, person_masks)
-        keep = np.array(list(new.values()), dtype=np.intp)
-        assignment = dict(assignment)
-        for j, arm in enumerate(new):
-            assignment[arm] = len(obs) + j
-        return obs.concat(pairs.subset(keep)), assignment
+        return _with_new_hands(obs, assignment, pairs, new)
 
     def _hands_cut_by_edges(
         self, masks: tuple[np.ndarray, np.ndarray], obs: StereoBlobs, assignment: dict[str, int]
@@ -1286,11 +1294,7 @@ class BodyTracker:
         self._release_blobs((cbl, cbr), pairs, new)
         for arm in new:
             self._edge_cut[arm] = True
-        keep = np.array(list(new.values()), dtype=np.intp)
-        assignment = dict(assignment)
-        for j, arm in enumerate(new):
-            assignment[arm] = len(obs) + j
-        return obs.concat(pairs.subset(keep)), assignment
+        return _with_new_hands(obs, assignment, pairs, new)
 
     def _hands_for_head(self, obs: StereoBlobs, head: int) -> dict[str, int]:
         """The head plus the hands that fit it, as a start takes them (``start_hand_radius_h``)."""
