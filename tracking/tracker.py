@@ -1273,11 +1273,14 @@ class BodyTracker:
         for arm in merged:
             k = assignment[arm]
             old = obs.points[k]
-            r_px = obs.radius_m[k] * f / old[2]  # the merged blob's radius, as seen
             within = np.ones(len(pairs), bool)
             for cam, view in enumerate(self.views):
-                at = project_points(view, old[None, None, :])[0, 0]
-                within &= np.linalg.norm(uv[cam] - at[None], axis=1) <= 1.5 * r_px
+                # within 1.5 merged-blob radii of the merged pair, as seen
+                disc = self._image_disc(view, old, 1.5 * float(obs.radius_m[k]))
+                if disc is None:
+                    within[:] = False
+                    break
+                within &= np.linalg.norm(uv[cam] - disc[0][None], axis=1) <= disc[1]
             ok = np.flatnonzero(sized & within & apart(arm) & (pairs.points[:, 2] <= old[2] + 0.02))
             if len(ok):
                 new[arm] = int(ok[np.argmin(pairs.points[ok, 2])])
@@ -1482,16 +1485,13 @@ class BodyTracker:
                 continue
             hand = pred[f"{arm}_hand"][0]
             z = max(float(hand[2]), 0.1)
-            r = 2.0 * self.body.lengths["hand"] * f / z
             min_area = np.pi * (io.merged_radius_h * self.body.height_m * f / z) ** 2
             merged_here = False
-            for cam, m in enumerate(masks):
-                uv = project_points(self.views[cam], hand[None, None, :])[0, 0]
-                if not np.isfinite(uv).all():
+            for cam, view in enumerate(self.views):
+                box = self._disc_box(view, hand, 2.0 * self.body.lengths["hand"])
+                if box is None:
                     continue
-                h, w = m.shape
-                x0, y0 = max(int(uv[0] - r), 0), max(int(uv[1] - r), 0)
-                x1, y1 = min(int(uv[0] + r) + 1, w), min(int(uv[1] + r) + 1, h)
+                x0, y0, x1, y1 = box
                 if x1 - x0 < 3 or y1 - y0 < 3:
                     continue
                 out = cut_along_edges(
