@@ -99,3 +99,29 @@ def test_a_wrong_head_at_the_start_gives_way_to_the_torsos_outline(
 
     assert err(False) > without  # the control: the start's trap is there
     assert err(True) < within
+
+
+@pytest.mark.parametrize(
+    ("task", "seed", "demo"),
+    [
+        # the face between two skin-coloured boards at its height, one blob with them
+        # in both views: the head-sized pairs are the hands, the right one is taken
+        ("pouring", 9100, 5),
+        # the face merged with a board: the left hand is taken for the head
+        ("pick-and-place", 14, 3),
+    ],
+)
+def test_a_hand_taken_for_the_head_gives_way_to_the_outline_above_it(
+    tmp_path: Path, task: str, seed: int, demo: int
+) -> None:
+    """No candidate head is the face, so fitting round candidates alone keeps a hand for the
+    head (the torso 0.4-0.5 m low); the outline fitted 0.3 and 0.6 m above the chosen head
+    scores 0.61-0.74 against 0.47-0.55 and is taken (measured 2-5 cm from the true torso)."""
+    folder = make_recording(tmp_path / "r", task, seed, frames=15, demo_no=demo, benchmark=True)
+
+    def err(above: list[float]) -> float:
+        opts = TrackerOptions.from_dict({"identity": {"torso_fit_above_m": above}})
+        return _head_error(folder, opts, slice(5, 15))
+
+    assert err([]) > 0.3  # the control: only the candidates' fits
+    assert err([0.3, 0.6]) < 0.08

@@ -152,6 +152,10 @@ class IdentityOptions:
     #: taken for the face, a head pair at a wrong depth)
     torso_fit_at_start: bool = True
     torso_fit_margin: float = 0.1
+    #: the torso is also fitted round points this far (m) above the chosen head,
+    #: and taken by the same margin (a hand taken for a face that is one blob
+    #: with the boards beside it, no candidate itself)
+    torso_fit_above_m: tuple[float, ...] = (0.3, 0.6)
     #: the metric radius (a disc of the blob's area) of a face with neck, / H
     head_radius_h: tuple[float, float] = (0.045, 0.08)
     #: at initialisation, where the head found is not head-sized and no cut gives
@@ -264,6 +268,9 @@ class IdentityOptions:
             raise ValueError(f"still_m must be positive, got {self.still_m}")
         if not self.handover_frames >= 1:
             raise ValueError(f"handover_frames must be >= 1, got {self.handover_frames}")
+        above = tuple(self.torso_fit_above_m)
+        if not all(isinstance(v, (int, float)) and 0 < v <= 2 for v in above):
+            raise ValueError(f"torso_fit_above_m must be metres in (0, 2], got {above!r}")
         if not 0 <= self.torso_fit_margin <= 1:
             raise ValueError(f"torso_fit_margin must be in [0, 1], got {self.torso_fit_margin}")
         if not self.speck_near_m >= 0:

@@ -1066,6 +1066,12 @@ class BodyTracker:
                 f = fit(p)
                 if f.score > best.score:
                     best = f
+        # and above the chosen head, with no pair there: where a hand was taken for
+        # the face, the face (one blob with boards beside it) may be no candidate
+        for up in io.torso_fit_above_m:
+            f = fit(head - np.array([0.0, up, 0.0]))  # the tracking frame's y points down
+            if f.score > best.score:
+                best = f
         if np.linalg.norm(best.origin - chosen.origin) <= _FIT_APART_M:
             chosen = best  # the chosen head's torso, fitted better from a pair beside it
         if best is chosen or best.score < chosen.score + io.torso_fit_margin:
