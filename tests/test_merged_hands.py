@@ -276,12 +276,16 @@ def test_a_person_in_skin_coloured_clothes_is_found_by_colour(tmp_path):
 def test_a_box_is_not_the_head_of_a_person_in_skin_coloured_clothes(tmp_path):
     """First frame of synthetic seed 17, unscrewing no. 4: a charcoal shirt inside IVT's range
     makes the person one blob, and the first look takes a head-sized box for the head, with
-    no hand (0.34 m off).  A head with no hand sends the first look to the colour split."""
+    no hand (0.34 m off).  A head with no hand sends the first look to the colour split.
+    The torso searched round that box finds the person's outline far off it, which
+    ``torso_fit_away`` takes since: either mechanism alone finds the head."""
     from _tracker_data import make_recording
 
     folder = make_recording(tmp_path / "u04", "unscrewing", 17, frames=1, demo_no=4, benchmark=True)
-    assert _first_head_error(folder, {"colour_split_at_start": False}) > 0.25
-    assert _first_head_error(folder, {"colour_split_at_start": True}) < 0.1
+    neither = {"colour_split_at_start": False, "torso_fit_away": False}
+    assert _first_head_error(folder, neither) > 0.25
+    assert _first_head_error(folder, {**neither, "colour_split_at_start": True}) < 0.1
+    assert _first_head_error(folder, {**neither, "torso_fit_away": True}) < 0.1
 
 
 def test_bad_new_options_are_clear_errors():
@@ -319,6 +323,7 @@ def test_bad_new_options_are_clear_errors():
         ({"identity": {"torso_fit_at_start": "on"}}, "torso_fit_at_start must be bool"),
         ({"identity": {"torso_fit_margin": 1.5}}, r"torso_fit_margin must be in \[0, 1\]"),
         ({"identity": {"torso_fit_above_m": [0.3, -0.1]}}, r"torso_fit_above_m must be metres"),
+        ({"identity": {"torso_fit_away": 1}}, "torso_fit_away must be bool"),
         ({"identity": {"still_handover_s": -1.0}}, "still_handover_s must be >= 0"),
         ({"identity": {"still_again_s": -0.5}}, "still_again_s must be >= 0"),
         ({"identity": {"still_m": 0.0}}, "still_m must be positive"),

@@ -120,8 +120,26 @@ def test_a_hand_taken_for_the_head_gives_way_to_the_outline_above_it(
     folder = make_recording(tmp_path / "r", task, seed, frames=15, demo_no=demo, benchmark=True)
 
     def err(above: list[float]) -> float:
-        opts = TrackerOptions.from_dict({"identity": {"torso_fit_above_m": above}})
+        io = {"torso_fit_above_m": above, "torso_fit_away": False}  # this mechanism alone
+        opts = TrackerOptions.from_dict({"identity": io})
         return _head_error(folder, opts, slice(5, 15))
 
     assert err([]) > 0.3  # the control: only the candidates' fits
     assert err([0.3, 0.6]) < 0.08
+
+
+def test_a_head_whose_own_outline_lies_far_off_gives_way_to_it(tmp_path: Path) -> None:
+    """Synthetic seed 9000, pouring no. 5 (as the benchmark renders it): the face lies inside a
+    textured skin-coloured board, so the start takes the right hand for the head.  The
+    torso searched round that hand finds the person's outline 0.4 m above it, off the
+    hand's ray (0.70 against 0.70 at the true torso), which the start used to ignore as no
+    fit of this head, keeping the torso 0.39 m low.  Beating the outline right under the
+    hand by the margin, it is taken (measured 1-3 cm from the true torso)."""
+    folder = make_recording(tmp_path / "r", "pouring", 9000, frames=30, demo_no=5, benchmark=True)
+
+    def err(on: bool) -> float:
+        opts = TrackerOptions.from_dict({"identity": {"torso_fit_away": on}})
+        return _head_error(folder, opts, slice(10, 30))
+
+    assert err(False) > 0.3  # the control: the hand's torso
+    assert err(True) < 0.08

@@ -156,6 +156,9 @@ class IdentityOptions:
     #: and taken by the same margin (a hand taken for a face that is one blob
     #: with the boards beside it, no candidate itself)
     torso_fit_above_m: tuple[float, ...] = (0.3, 0.6)
+    #: where the chosen head's own fit lands more than 12 cm off it and off its ray,
+    #: that outline is taken if it beats the torso right under the head by the margin
+    torso_fit_away: bool = True
     #: the metric radius (a disc of the blob's area) of a face with neck, / H
     head_radius_h: tuple[float, float] = (0.045, 0.08)
     #: at initialisation, where the head found is not head-sized and no cut gives

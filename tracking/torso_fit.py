@@ -106,3 +106,10 @@ def fit_torso(
     s = outline_scores(model, views, gradients, finest)
     k = int(np.argmax(s))
     return TorsoFit(finest[k].copy(), float(s[k]))
+
+
+def local_outline_score(
+    model: OutlineModel, views: list[ViewGeometry], gradients: list[np.ndarray], origin: np.ndarray
+) -> float:
+    """The best outline score within one coarse cell of ``origin`` (the fine grid alone)."""
+    return float(outline_scores(model, views, gradients, origin + _FINE).max())

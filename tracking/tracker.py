@@ -67,7 +67,7 @@ from bimimic.tracking.shoulder_yaw import (
 from bimimic.tracking.skin import Blobs, components, find_blobs, person_skin, skin_mask
 from bimimic.tracking.smoothing import smooth_runs
 from bimimic.tracking.start_check import second_start_options, second_start_wins
-from bimimic.tracking.torso_fit import OutlineModel, blurred, fit_torso
+from bimimic.tracking.torso_fit import OutlineModel, blurred, fit_torso, local_outline_score
 
 #: px (all pixel constants here are at 640 px wide, scaled by ``BodyTracker._px``):
 #: the smallest blob cut apart at initialisation (a head at 4 m is ~2000 px)
@@ -1074,7 +1074,22 @@ class BodyTracker:
                 best = f
         if np.linalg.norm(best.origin - chosen.origin) <= _FIT_APART_M:
             chosen = best  # the chosen head's torso, fitted better from a pair beside it
-        if best is chosen or best.score < chosen.score + io.torso_fit_margin:
+        own = chosen.origin + self.head_at
+        ray = head / np.linalg.norm(head)
+        if (
+            io.torso_fit_away
+            and best is chosen
+            and np.linalg.norm(own - head) > _FIT_APART_M
+            and np.linalg.norm(own - ray * (own @ ray)) > _FIT_OFF_M
+        ):
+            # the chosen head's own search found an outline far off it, and off its
+            # ray (a hand taken for the face): that outline against the torso right
+            # under the head decides, by the same margin as another candidate's
+            under = local_outline_score(self.outline, self.views, grads, head - self.head_at)
+            away = chosen.score >= under + io.torso_fit_margin
+        else:
+            away = best is not chosen and best.score >= chosen.score + io.torso_fit_margin
+        if not away:
             # the head blob's torso stands unless the blob is off the outline's head (a
             # face merged with a box beside it centres between the two, or with one in
             # one view only: the pair's depth is off, not its ray); a fit further off
