@@ -534,12 +534,69 @@ def refine_stereo_depth(
     ok = np.isfinite(cands).all(axis=(0, 2))
     median = np.argsort(cands[:, :, 2], axis=0)[1]
     X = cands[median, np.arange(len(obs))]
+    if opts.lopsided_ratio > 0:
+        X = np.where(ok[:, None], X, obs.points)
+        lop = lopsided_depths(rig, obs, left, right, images, masks, X[:, 2], opts)
+        # the skin a hand merges with is background, behind it: the merge can only
+        # have pushed the pair's depth back (a piece of a board cut by the arm would
+        # otherwise jump between the two depths as its areas change)
+        has = np.isfinite(lop).all(axis=1) & (lop[:, 2] < X[:, 2])
+        X[has], ok = lop[has], ok | has
     ok &= (X[:, 2] >= opts.min_depth_m) & (X[:, 2] <= opts.max_depth_m)
     points = np.where(ok[:, None], X, obs.points)
     focal = float(np.sqrt(rig.left.K[0, 0] * rig.left.K[1, 1]))
     return dataclasses.replace(
         obs, points=points, radius_m=np.sqrt(obs.areas / np.pi) * points[:, 2] / focal
     )
+
+
+def lopsided_depths(
+    rig: StereoRig,
+    obs: StereoBlobs,
+    left: Blobs,
+    right: Blobs,
+    images: tuple[np.ndarray, np.ndarray],
+    masks: tuple[np.ndarray, np.ndarray],
+    depths: np.ndarray,
+    opts: StereoMatchOptions,
+) -> np.ndarray:
+    """(K, 3) points of the pairs whose blobs differ in area by ``lopsided_ratio`` (NaN: others).
+
+    A hand before a skin-coloured board is one blob with it in the view where
+    they overlap: its centroid moves, and the pair's point re-projected (where
+    the refinement's NCC search starts) splits the error between the views,
+    so all three estimates miss.  The smaller blob is the hand alone (or its
+    visible part, where a nearer object hides the rest in that view).  Its
+    skin pixels' grey patch is searched for along its own epipolar line in
+    the other view, round the pair's depth (``depths``; as far as the
+    refinement's own search), and a peak of at least ``one_view_min_ncc``
+    gives the point.
+    """
+    out = np.full((len(obs), 3), np.nan)
+    al, ar = left.areas[obs.left_index], right.areas[obs.right_index]
+    for k in np.flatnonzero(np.maximum(al, ar) >= opts.lopsided_ratio * np.minimum(al, ar)):
+        side = 0 if al[k] < ar[k] else 1  # the smaller blob's view
+        own = left if side == 0 else right
+        b = obs.left_index[k] if side == 0 else obs.right_index[k]
+        uv = own.centroids[b]
+        sign = 1.0 if side == 0 else -1.0  # the rig is nearly row-aligned
+        start = sign * pixel_shift(rig, uv, np.array([depths[k]]))[0]
+        src, dst = (images[0], images[1]) if side == 0 else (images[1], images[0])
+        peak = ncc_peak(
+            src,
+            dst,
+            own.boxes[b],
+            start,
+            opts.refine_search_px,
+            opts.refine_rows_px,
+            clip=True,
+            mask=masks[side],
+        )
+        if peak is None or peak[1] < opts.one_view_min_ncc:
+            continue
+        uvl, uvr = (uv, uv + peak[0]) if side == 0 else (uv + peak[0], uv)
+        out[k] = triangulate(rig, uvl[None], uvr[None])[0]
+    return out
 
 
 def one_view_pairs(

@@ -54,6 +54,12 @@ class StereoMatchOptions:
     refine_depth: bool = True
     refine_search_px: int = 12  # NCC search along the rows around the centroids' disparity
     refine_rows_px: int = 4  # and across them (the rig is row-aligned to a few px)
+    #: a pair whose blobs differ in area by this ratio (one merged with
+    #: background skin in its view) takes its depth from the smaller blob's
+    #: grey NCC along its own epipolar line, where that is nearer
+    #: (blobs.lopsided_depths); 0 = off, the default: better points, but the
+    #: tracking as a whole moved both ways (1.4 and 1.8 measured, docs/TRACKING.md)
+    lopsided_ratio: float = 0.0
     #: pairs must lie within arm's reach + this in front of the person's depth
     #: (the head's at initialisation, the torso's while tracking) and at most
     #: ``window_behind_m`` behind it; False: only min/max_depth_m
@@ -84,6 +90,8 @@ class StereoMatchOptions:
         self.one_view_radius_h = (float(r[0]), float(r[1]))
         if not 0 < self.one_view_min_growth:
             raise ValueError(f"one_view_min_growth must be > 0, got {self.one_view_min_growth}")
+        if not (self.lopsided_ratio == 0 or self.lopsided_ratio >= 1):
+            raise ValueError(f"lopsided_ratio must be >= 1 (0 = off), got {self.lopsided_ratio}")
 
 
 @dataclass
