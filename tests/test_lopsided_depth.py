@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _stereo_scenes import hand_before_box
 
-from bimimic.calibration.rig import default_rig, pixel_shift, triangulate
-from bimimic.datasets.stereo_planes import textured_planes
+from bimimic.calibration.rig import pixel_shift
 from bimimic.tracking.blobs import match_stereo_blobs, refine_stereo_depth
 from bimimic.tracking.options import StereoMatchOptions
 from bimimic.tracking.skin import find_blobs
@@ -19,20 +19,12 @@ def _scene(z_box: float, merged: str, outward_px: int, z_hand: float = 1.9, seed
     """A textured hand square 1.9 m away before a textured box; in the view ``merged`` its
     blob is one with a 30-row strip of the box's skin above it, ``outward_px`` further
     from the other view (to the right in the right view, to the left in the left)."""
-    rig = default_rig().in_left_frame()
-    greys = textured_planes(rig, HAND, z_box, z_hand, np.random.default_rng(seed))
+    rig, greys, (left, right), s, truth = hand_before_box(HAND, z_box, z_hand, seed)
     x0, y0, x1, y1 = HAND
-    centre = np.array([(x0 + x1 - 1) / 2.0, (y0 + y1 - 1) / 2.0])
-    s = np.round(pixel_shift(rig, centre, np.array([z_hand]))[0]).astype(int)
-    left = np.zeros((480, 640), np.uint8)
-    left[y0:y1, x0:x1] = 255
-    right = np.zeros_like(left)
-    right[y0 + s[1] : y1 + s[1], x0 + s[0] : x1 + s[0]] = 255
     m, (dx, dy) = (right, s) if merged == "right" else (left, (0, 0))
     dx += outward_px if merged == "right" else -outward_px
     m[y0 + dy - 30 : y0 + dy, x0 + dx : x1 + dx] = 255
-    truth = triangulate(rig, centre[None], (centre + pixel_shift(rig, centre, [z_hand])[0])[None])
-    return rig, greys, (left, right), truth[0]
+    return rig, greys, (left, right), truth
 
 
 def _errors(scene, ratios):

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _stereo_scenes import hand_before_box
 
-from bimimic.calibration.rig import default_rig, pixel_shift, triangulate
-from bimimic.datasets.stereo_planes import textured_planes
 from bimimic.tracking.blobs import match_stereo_blobs, one_view_pairs
 from bimimic.tracking.options import StereoMatchOptions
 from bimimic.tracking.skin import find_blobs
@@ -19,22 +18,14 @@ def _scene(z_box: float, z_hand: float, merged: str | None, seed: int = 5):
     """Grey images and skin masks of a hand square before a textured box: in the view
     ``merged`` ("left", "right" or None) the hand is one blob with the box's skin
     region beside it, in the other it is a blob alone."""
-    rig = default_rig().in_left_frame()
-    greys = textured_planes(rig, HAND, z_box, z_hand, np.random.default_rng(seed))
+    rig, greys, (left, right), s, truth = hand_before_box(HAND, z_box, z_hand, seed)
     x0, y0, x1, y1 = HAND
-    centre = np.array([(x0 + x1 - 1) / 2.0, (y0 + y1 - 1) / 2.0])
-    s = np.round(pixel_shift(rig, centre, np.array([z_hand]))[0]).astype(int)
-    left = np.zeros((480, 640), np.uint8)
-    left[y0:y1, x0:x1] = 255
-    right = np.zeros_like(left)
-    right[y0 + s[1] : y1 + s[1], x0 + s[0] : x1 + s[0]] = 255
     # the box's skin, touching the hand on its right, larger than the hand
     if merged == "right":
         right[y0 + s[1] - 60 : y1 + s[1] + 60, x1 + s[0] : x1 + s[0] + 120] = 255
     elif merged == "left":
         left[y0 - 60 : y1 + 60, x1 : x1 + 120] = 255
-    truth = triangulate(rig, centre[None], (centre + pixel_shift(rig, centre, [z_hand])[0])[None])
-    return rig, greys, (left, right), truth[0]
+    return rig, greys, (left, right), truth
 
 
 def _pairs(rig, greys, masks):

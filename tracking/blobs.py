@@ -550,6 +550,29 @@ def refine_stereo_depth(
     )
 
 
+def _peak_on_own_line(
+    rig: StereoRig,
+    images: tuple[np.ndarray, np.ndarray],
+    masks: tuple[np.ndarray, np.ndarray],
+    side: int,
+    uv: np.ndarray,
+    box: np.ndarray,
+    depths: np.ndarray,
+    half_px: int,
+    rows_px: int,
+) -> tuple[np.ndarray, float] | None:
+    """NCC peak of view ``side``'s blob (its skin pixels) along its own epipolar line in the other.
+
+    The search is centred between the shifts of ``uv`` at ``depths`` and runs
+    +-``half_px`` along the rows; the rig is nearly row-aligned, so a right
+    pixel's shifts are the left's, negated.
+    """
+    sign = 1.0 if side == 0 else -1.0
+    centre = sign * pixel_shift(rig, uv, depths).mean(axis=0)
+    src, dst = (images[0], images[1]) if side == 0 else (images[1], images[0])
+    return ncc_peak(src, dst, box, centre, half_px, rows_px, clip=True, mask=masks[side])
+
+
 def lopsided_depths(
     rig: StereoRig,
     obs: StereoBlobs,
@@ -579,18 +602,16 @@ def lopsided_depths(
         own = left if side == 0 else right
         b = obs.left_index[k] if side == 0 else obs.right_index[k]
         uv = own.centroids[b]
-        sign = 1.0 if side == 0 else -1.0  # the rig is nearly row-aligned
-        start = sign * pixel_shift(rig, uv, np.array([depths[k]]))[0]
-        src, dst = (images[0], images[1]) if side == 0 else (images[1], images[0])
-        peak = ncc_peak(
-            src,
-            dst,
+        peak = _peak_on_own_line(
+            rig,
+            images,
+            masks,
+            side,
+            uv,
             own.boxes[b],
-            start,
+            np.array([depths[k]]),
             opts.refine_search_px,
             opts.refine_rows_px,
-            clip=True,
-            mask=masks[side],
         )
         if peak is None or peak[1] < opts.one_view_min_ncc:
             continue
@@ -645,26 +666,24 @@ def one_view_pairs(
             & (r_px * far / focal >= radius_m[0])
             & (r_px * near / focal <= radius_m[1])
         )
-        sign = 1.0 if side == 0 else -1.0
-        src, dst = (images[0], images[1]) if side == 0 else (images[1], images[0])
         msrc, mdst = (masks[0], masks[1]) if side == 0 else (masks[1], masks[0])
         for k in np.flatnonzero(candidate):
             uv = own.centroids[k]
             # searched out to the farthest depth, so that skin of the background,
             # whose true match lies behind the person, is not taken at a
-            # spurious peak inside the person's depths; the rig is nearly
-            # row-aligned: a right pixel's shifts are the left's, negated
-            ends = sign * pixel_shift(rig, uv, np.array([near, opts.max_depth_m]))
+            # spurious peak inside the person's depths
+            ends = pixel_shift(rig, uv, np.array([near, opts.max_depth_m]))
             half = int(np.ceil(0.5 * abs(ends[0, 0] - ends[1, 0]))) + 2
-            peak = ncc_peak(
-                src,
-                dst,
+            peak = _peak_on_own_line(
+                rig,
+                images,
+                masks,
+                side,
+                uv,
                 own.boxes[k],
-                ends.mean(axis=0),
+                np.array([near, opts.max_depth_m]),
                 half,
                 opts.refine_rows_px,
-                clip=True,
-                mask=msrc,
             )
             if peak is None or peak[1] < opts.one_view_min_ncc:
                 continue

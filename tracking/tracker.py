@@ -1055,33 +1055,29 @@ class BodyTracker:
         head = obs.points[assignment["head"]]
         lo, hi = HEAD_CANDIDATE_RADIUS_H
         chosen = fit(head)
-        best, tried = chosen, [head]
+        tried = [head]
         for pairs in (first, obs):
             for p, r in zip(pairs.points, pairs.radius_m, strict=True):
-                if not lo * H <= r <= hi * H:
-                    continue
-                if min(np.linalg.norm(p - q) for q in tried) < _SAME_HEAD_M:
-                    continue
-                tried.append(p)
-                f = fit(p)
-                if f.score > best.score:
-                    best = f
+                if lo * H <= r <= hi * H and all(
+                    np.linalg.norm(p - q) >= _SAME_HEAD_M for q in tried
+                ):
+                    tried.append(p)
         # and above the chosen head, with no pair there: where a hand was taken for
         # the face, the face (one blob with boards beside it) may be no candidate
-        for up in io.torso_fit_above_m:
-            f = fit(head - np.array([0.0, up, 0.0]))  # the tracking frame's y points down
+        # (the tracking frame's y points down)
+        tried += [head - np.array([0.0, up, 0.0]) for up in io.torso_fit_above_m]
+        best = chosen
+        for p in tried[1:]:
+            f = fit(p)
             if f.score > best.score:
                 best = f
         if np.linalg.norm(best.origin - chosen.origin) <= _FIT_APART_M:
             chosen = best  # the chosen head's torso, fitted better from a pair beside it
-        own = chosen.origin + self.head_at
+        at = chosen.origin + self.head_at
+        gap = np.linalg.norm(at - head)
         ray = head / np.linalg.norm(head)
-        if (
-            io.torso_fit_away
-            and best is chosen
-            and np.linalg.norm(own - head) > _FIT_APART_M
-            and np.linalg.norm(own - ray * (own @ ray)) > _FIT_OFF_M
-        ):
+        on_ray = np.linalg.norm(at - ray * (at @ ray)) <= _FIT_OFF_M
+        if io.torso_fit_away and best is chosen and gap > _FIT_APART_M and not on_ray:
             # the chosen head's own search found an outline far off it, and off its
             # ray (a hand taken for the face): that outline against the torso right
             # under the head decides, by the same margin as another candidate's
@@ -1094,10 +1090,6 @@ class BodyTracker:
             # face merged with a box beside it centres between the two, or with one in
             # one view only: the pair's depth is off, not its ray); a fit further off
             # than a merged blob's centroid can be, and off the ray, is no fit of this head
-            at = chosen.origin + self.head_at
-            gap = np.linalg.norm(at - head)
-            ray = head / np.linalg.norm(head)
-            on_ray = np.linalg.norm(at - ray * (at @ ray)) <= _FIT_OFF_M
             off = gap > _FIT_OFF_M and (gap <= _FIT_APART_M or on_ray)
             return obs, assignment, from_cut, chosen.origin if off else None
         at = best.origin + self.head_at
