@@ -143,3 +143,23 @@ def test_a_head_whose_own_outline_lies_far_off_gives_way_to_it(tmp_path: Path) -
 
     assert err(False) > 0.3  # the control: the hand's torso
     assert err(True) < 0.08
+
+
+def test_a_person_in_skin_coloured_clothes_is_found_round_their_one_blob(tmp_path: Path) -> None:
+    """Synthetic seed 9400, unscrewing no. 5 (as the benchmark renders it): shirt, sleeves and
+    face all lie in IVT's skin range, so the person is one blob of 44,000 px, too large for
+    any head, and the face split from it by colour stays one blob with a box in the right
+    view.  The start took a board on the wall 0.6 m behind for the head (the body 0.9 m
+    off).  The outline searched round the person's blob on the dense grid scores 0.66
+    against the board's 0.55 and is taken; on the coarse grid the outline's peak, ~3 cm
+    wide, fell between the cells (measured 1 cm from the true torso)."""
+    folder = make_recording(
+        tmp_path / "r", "unscrewing", 9400, frames=15, demo_no=5, benchmark=True
+    )
+
+    def err(on: bool) -> float:
+        opts = TrackerOptions.from_dict({"identity": {"torso_fit_large": on}})
+        return _head_error(folder, opts, slice(5, 15))
+
+    assert err(False) > 0.5  # the control: the board's torso
+    assert err(True) < 0.08

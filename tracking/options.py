@@ -164,6 +164,9 @@ class IdentityOptions:
     #: and taken by the same margin (a hand taken for a face that is one blob
     #: with the boards beside it, no candidate itself)
     torso_fit_above_m: tuple[float, ...] = (0.3, 0.6)
+    #: a pair too large for a head (a person in skin-coloured clothes is one
+    #: blob) is a guess too, searched round on the dense grid (``torso_fit.DENSE``)
+    torso_fit_large: bool = True
     #: where the chosen head's own fit lands more than 12 cm off it and off its ray,
     #: that outline is taken if it beats the torso right under the head by the margin
     torso_fit_away: bool = True

@@ -71,6 +71,9 @@ def _grid(half_xy: float, step_xy: float, half_z: float, step_z: float) -> np.nd
 
 #: coarse: +-0.3 m sideways and up, +-0.2 m in depth, round a candidate
 _COARSE = _grid(0.3, 0.03, 0.2, 0.1)
+#: dense: the coarse grid at half its steps, for a guess that may lie anywhere
+#: in it (the blurred outline's peak is ~3 cm wide sideways, ~6 cm in depth)
+DENSE = _grid(0.3, 0.015, 0.2, 0.05)
 #: fine: +-3 cm round each of the best coarse cells (one coarse cell and its edges)
 _FINE = _grid(0.03, 0.01, 0.1, 0.05)
 #: finest, round the best fine cell: the outline's peak is as narrow as 1 cm
@@ -90,15 +93,18 @@ def fit_torso(
     coarse: list[np.ndarray],
     origin: np.ndarray,
     keep: int = 20,
+    grid: np.ndarray | None = None,
 ) -> TorsoFit:
     """The torso's origin nearest the best outline round ``origin`` (a guess from a head blob).
 
     A coarse grid on the ``coarse`` (blurred) images, then a fine grid round
     its ``keep`` best cells on ``gradients`` (the blurred landscape has
     several maxima: a board's edges, the table's; the sharp one only one),
-    then a finer one round the best.
+    then a finer one round the best.  ``grid``: the coarse offsets (default
+    +-0.3 m sideways and up, +-0.2 m in depth, at 3 and 10 cm; :data:`DENSE`
+    halves the steps, at about 3x the time).
     """
-    cells = origin + _COARSE
+    cells = origin + (_COARSE if grid is None else grid)
     best = cells[np.argsort(outline_scores(model, views, coarse, cells))[-keep:]]
     fine = (best[:, None, :] + _FINE[None]).reshape(-1, 3)
     s = outline_scores(model, views, gradients, fine)

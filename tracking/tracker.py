@@ -67,7 +67,13 @@ from bimimic.tracking.shoulder_yaw import (
 from bimimic.tracking.skin import Blobs, components, find_blobs, person_skin, skin_mask
 from bimimic.tracking.smoothing import smooth_runs
 from bimimic.tracking.start_check import second_start_options, second_start_wins
-from bimimic.tracking.torso_fit import OutlineModel, blurred, fit_torso, local_outline_score
+from bimimic.tracking.torso_fit import (
+    DENSE,
+    OutlineModel,
+    blurred,
+    fit_torso,
+    local_outline_score,
+)
 
 #: px (all pixel constants here are at 640 px wide, scaled by ``BodyTracker._px``):
 #: the smallest blob cut apart at initialisation (a head at 4 m is ~2000 px)
@@ -1049,26 +1055,32 @@ class BodyTracker:
         H = self.body.height_m
         coarse = blurred(grads, _FIT_BLUR_PX * self._px)
 
-        def fit(p: np.ndarray):
-            return fit_torso(self.outline, self.views, grads, coarse, p - self.head_at)
+        def fit(p: np.ndarray, grid: np.ndarray | None = None):
+            return fit_torso(self.outline, self.views, grads, coarse, p - self.head_at, grid=grid)
 
         head = obs.points[assignment["head"]]
         lo, hi = HEAD_CANDIDATE_RADIUS_H
         chosen = fit(head)
         tried = [head]
+        large = []
         for pairs in (first, obs):
             for p, r in zip(pairs.points, pairs.radius_m, strict=True):
-                if lo * H <= r <= hi * H and all(
-                    np.linalg.norm(p - q) >= _SAME_HEAD_M for q in tried
-                ):
+                if not all(np.linalg.norm(p - q) >= _SAME_HEAD_M for q in tried + large):
+                    continue
+                if lo * H <= r <= hi * H:
                     tried.append(p)
+                elif r > hi * H and io.torso_fit_large:
+                    large.append(p)
         # and above the chosen head, with no pair there: where a hand was taken for
         # the face, the face (one blob with boards beside it) may be no candidate
         # (the tracking frame's y points down)
         tried += [head - np.array([0.0, up, 0.0]) for up in io.torso_fit_above_m]
+        # a person in skin-coloured clothes is one blob, too large for any head,
+        # whose centroid lies anywhere in the torso: the dense grid round it
+        grids = [None] * (len(tried) - 1) + [DENSE] * len(large)
         best = chosen
-        for p in tried[1:]:
-            f = fit(p)
+        for p, grid in zip(tried[1:] + large, grids, strict=True):
+            f = fit(p, grid)
             if f.score > best.score:
                 best = f
         if np.linalg.norm(best.origin - chosen.origin) <= _FIT_APART_M:
