@@ -195,3 +195,33 @@ def test_a_skin_coloured_box_just_behind_the_person_is_no_hand():
     wrong = nearer_layer(rig, greys, skin, region, (1.3, 2.3), (2.5, 4.0), min_px=300)
     assert wrong is not None and abs(wrong[0][2] - 2.2) < 0.05  # the control
     assert nearer_layer(rig, greys, skin, region, (1.3, 2.3), None, min_px=300) is None
+
+
+def test_a_face_layer_point_gives_way_to_the_hands_own_blob(tmp_path):
+    """Synthetic seed 9500, unscrewing no. 5 (as the benchmark renders it), tracker seed 1:
+    the left hand holds the jar in front of the neck while the right one turns the lid
+    above it.  Both hands are swept as one by the face layer and its pixels split between
+    them, so the left hand's layer point lies ~8 cm toward the right hand while its own
+    blob pairs 4 mm off; the track drifted onto the layer point (9-10 cm off from frame
+    ~100 on).  The layer point within 12 cm of a hand-sized whole pair is dropped."""
+    from _tracker_data import make_recording
+
+    from bimimic.capture.recording import open_recording
+    from bimimic.motion_csv import read_joint_position_csv
+    from bimimic.tracking.options import TrackerOptions
+    from bimimic.tracking.tracker import track_recording
+
+    folder = make_recording(
+        tmp_path / "r", "unscrewing", 9500, frames=130, demo_no=5, benchmark=True
+    )
+    rec = open_recording(folder)
+    tcp = read_joint_position_csv(folder / "ground_truth.csv").points["left_hand"]
+    late = slice(105, 130)
+    err = {}
+    for defer in (0.0, 0.12):
+        opts = TrackerOptions.from_dict({"identity": {"face_layer_defer_m": defer}})
+        out = track_recording(rec, opts, seed=1)
+        e = np.linalg.norm(out.positions.points["left_hand"][late] - tcp[late], axis=1)
+        err[defer] = float(np.nanmean(e))
+    assert err[0.0] > 0.06  # the control: the track on the layer point
+    assert err[0.12] < 0.035

@@ -325,6 +325,7 @@ def test_bad_new_options_are_clear_errors():
         ({"identity": {"torso_fit_above_m": [0.3, -0.1]}}, r"torso_fit_above_m must be metres"),
         ({"identity": {"torso_fit_away": 1}}, "torso_fit_away must be bool"),
         ({"identity": {"torso_fit_large": "yes"}}, "torso_fit_large must be bool"),
+        ({"identity": {"face_layer_defer_m": -0.1}}, "face_layer_defer_m must be >= 0"),
         ({"identity": {"still_handover_s": -1.0}}, "still_handover_s must be >= 0"),
         ({"identity": {"still_again_s": -0.5}}, "still_again_s must be >= 0"),
         ({"identity": {"still_m": 0.0}}, "still_m must be positive"),

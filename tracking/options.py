@@ -197,6 +197,9 @@ class IdentityOptions:
     #: face's (tracking.depth_layers); "off", "add" (one more piece) or
     #: "replace" (the face's cut-out pieces are dropped where it finds the hand)
     face_layer: str = "replace"
+    #: a face-layer point within this (m) of a hand-sized whole pair is dropped:
+    #: the hand's own blob is seen (0 = off)
+    face_layer_defer_m: float = 0.12
     #: a hand in front of skin-coloured background (static skin) is looked for
     #: by its disparity too, around a tracked hand and, for an arm without a
     #: hand, in the background skin within its reach (tracking.depth_layers)
@@ -265,6 +268,10 @@ class IdentityOptions:
         if self.face_layer not in ("off", "add", "replace"):
             raise ValueError(
                 f"face_layer must be 'off', 'add' or 'replace', got {self.face_layer!r}"
+            )
+        if not self.face_layer_defer_m >= 0:
+            raise ValueError(
+                f"face_layer_defer_m must be >= 0 (0 = off), got {self.face_layer_defer_m}"
             )
         if self.face_piece_depth_noise_m <= 0:
             raise ValueError("face_piece_depth_noise_m must be positive")

@@ -791,6 +791,32 @@ class BodyTracker:
         bl, br = (find_blobs(m, self._skin) for m in cut)
         return self._stereo(bl, br, greys, tuple(cut), None, window)
 
+    def _layer_without_own_blobs(
+        self, layer: StereoBlobs, obs: StereoBlobs, within_m: float
+    ) -> StereoBlobs | None:
+        """The face layer's points that no hand-sized whole pair lies within ``within_m`` of.
+
+        Both hands in front of the neck are swept as one and their pixels
+        split between them, so a hand whose own blob pairs (seed 9500
+        unscrewing_05: 4 mm off) also gets a layer point 8 cm toward the other
+        hand, and a track drifting toward it took it frame after frame.  A
+        pair no larger than a hand (``merged_radius_h``: no face's blob) and
+        at least half as large as the smaller tracked hand's blob is a hand
+        seen whole; a smaller one near a hand at the face (the glass it
+        holds, seed 14 pouring_03) is not.  None where no point is left.
+        """
+        io = self.opts.identity
+        areas = [self.ids.tracks[a].area for a in ARMS if a in self.ids.tracks]
+        if not areas:
+            return layer
+        r = obs.radius_m / self.body.height_m
+        own = obs.points[(r <= io.merged_radius_h) & (obs.areas >= 0.5 * min(areas))]
+        if not len(own):
+            return layer
+        apart = np.linalg.norm(layer.points[:, None] - own[None], axis=2).min(axis=1)
+        keep = apart > within_m
+        return layer.subset(keep) if keep.any() else None
+
     def _hands_before_face(self, masks, pred) -> StereoBlobs | None:
         """Points of tracked hands in front of the face, found by their disparity.
 
@@ -1921,6 +1947,8 @@ class BodyTracker:
                     apart = np.linalg.norm(split.points[:, None] - layer.points[None], axis=2)
                     split = split.subset(apart.min(axis=1) > io.split_near_m)
                 pieces.append((split, False, io.face_piece_depth_noise_m))
+            if layer is not None and io.face_layer_defer_m > 0:
+                layer = self._layer_without_own_blobs(layer, obs, io.face_layer_defer_m)
             if layer is not None:
                 pieces.append((layer, False, io.depth_noise_m))
             if io.split_touching:
