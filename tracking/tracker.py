@@ -1091,12 +1091,14 @@ class BodyTracker:
         large = []
         for pairs in (first, obs):
             for p, r in zip(pairs.points, pairs.radius_m, strict=True):
-                if not all(np.linalg.norm(p - q) >= _SAME_HEAD_M for q in tried + large):
-                    continue
+                # a head candidate is tried wherever no other was; a person-sized
+                # blob only where no fit runs yet
                 if lo * H <= r <= hi * H:
-                    tried.append(p)
+                    if all(np.linalg.norm(p - q) >= _SAME_HEAD_M for q in tried):
+                        tried.append(p)
                 elif r > hi * H and io.torso_fit_large:
-                    large.append(p)
+                    if all(np.linalg.norm(p - q) >= _SAME_HEAD_M for q in tried + large):
+                        large.append(p)
         # and above the chosen head, with no pair there: where a hand was taken for
         # the face, the face (one blob with boards beside it) may be no candidate
         # (the tracking frame's y points down)
