@@ -791,10 +791,8 @@ class BodyTracker:
         bl, br = (find_blobs(m, self._skin) for m in cut)
         return self._stereo(bl, br, greys, tuple(cut), None, window)
 
-    def _layer_without_own_blobs(
-        self, layer: StereoBlobs, obs: StereoBlobs, within_m: float
-    ) -> StereoBlobs | None:
-        """The face layer's points that no hand-sized whole pair lies within ``within_m`` of.
+    def _layer_without_own_blobs(self, layer: StereoBlobs, obs: StereoBlobs) -> StereoBlobs | None:
+        """The face layer's points with no hand-sized whole pair within ``face_layer_defer_m``.
 
         Both hands in front of the neck are swept as one and their pixels
         split between them, so a hand whose own blob pairs (seed 9500
@@ -814,7 +812,7 @@ class BodyTracker:
         if not len(own):
             return layer
         apart = np.linalg.norm(layer.points[:, None] - own[None], axis=2).min(axis=1)
-        keep = apart > within_m
+        keep = apart > io.face_layer_defer_m
         return layer.subset(keep) if keep.any() else None
 
     def _hands_before_face(self, masks, pred) -> StereoBlobs | None:
@@ -1087,27 +1085,28 @@ class BodyTracker:
         head = obs.points[assignment["head"]]
         lo, hi = HEAD_CANDIDATE_RADIUS_H
         chosen = fit(head)
-        tried = [head]
-        large = []
+
+        def far_from(p: np.ndarray, guesses: list[np.ndarray]) -> bool:
+            return all(np.linalg.norm(p - q) >= _SAME_HEAD_M for q in guesses)
+
+        # a head candidate is tried wherever no other was; a person-sized blob only
+        # where no fit runs yet
+        candidates, large = [head], []
         for pairs in (first, obs):
             for p, r in zip(pairs.points, pairs.radius_m, strict=True):
-                # a head candidate is tried wherever no other was; a person-sized
-                # blob only where no fit runs yet
-                if lo * H <= r <= hi * H:
-                    if all(np.linalg.norm(p - q) >= _SAME_HEAD_M for q in tried):
-                        tried.append(p)
-                elif r > hi * H and io.torso_fit_large:
-                    if all(np.linalg.norm(p - q) >= _SAME_HEAD_M for q in tried + large):
-                        large.append(p)
+                if lo * H <= r <= hi * H and far_from(p, candidates):
+                    candidates.append(p)
+                elif r > hi * H and io.torso_fit_large and far_from(p, candidates + large):
+                    large.append(p)
         # and above the chosen head, with no pair there: where a hand was taken for
         # the face, the face (one blob with boards beside it) may be no candidate
         # (the tracking frame's y points down)
-        tried += [head - np.array([0.0, up, 0.0]) for up in io.torso_fit_above_m]
+        above = [head - np.array([0.0, up, 0.0]) for up in io.torso_fit_above_m]
         # a person in skin-coloured clothes is one blob, too large for any head,
         # whose centroid lies anywhere in the torso: the dense grid round it
-        grids = [None] * (len(tried) - 1) + [DENSE] * len(large)
+        guesses = [(p, None) for p in candidates[1:] + above] + [(p, DENSE) for p in large]
         best = chosen
-        for p, grid in zip(tried[1:] + large, grids, strict=True):
+        for p, grid in guesses:
             f = fit(p, grid)
             if f.score > best.score:
                 best = f
@@ -1950,7 +1949,7 @@ class BodyTracker:
                     split = split.subset(apart.min(axis=1) > io.split_near_m)
                 pieces.append((split, False, io.face_piece_depth_noise_m))
             if layer is not None and io.face_layer_defer_m > 0:
-                layer = self._layer_without_own_blobs(layer, obs, io.face_layer_defer_m)
+                layer = self._layer_without_own_blobs(layer, obs)
             if layer is not None:
                 pieces.append((layer, False, io.depth_noise_m))
             if io.split_touching:
