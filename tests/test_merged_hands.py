@@ -328,6 +328,7 @@ def test_bad_new_options_are_clear_errors():
         ({"identity": {"face_layer_defer_m": -0.1}}, "face_layer_defer_m must be >= 0"),
         ({"identity": {"still_handover_s": -1.0}}, "still_handover_s must be >= 0"),
         ({"identity": {"still_again_s": -0.5}}, "still_again_s must be >= 0"),
+        ({"identity": {"still_front_m": -0.1}}, "still_front_m must be >= 0"),
         ({"identity": {"still_m": 0.0}}, "still_m must be positive"),
         ({"identity": {"handover_frames": 0}}, "handover_frames must be >= 1"),
         ({"filter": {"shoulder_yaw": "on"}}, "shoulder_yaw must be bool"),

@@ -628,6 +628,29 @@ def test_a_hand_taken_from_a_board_at_the_start_is_handed_over_once_it_moves(
     assert max(late_error(1.0, s) for s in (0, 1)) < 0.1
 
 
+def test_a_still_hand_before_the_board_the_start_took_is_handed_over(tmp_path: Path) -> None:
+    """Synthetic seed 9300, pouring no. 3 (as the benchmark renders it): at the first frame
+    the right hand's right-view blob is one with a striped board behind it (3,800 px
+    against 2,310), and the start takes the board's pair, 0.25 m behind the hand.  From
+    frame ~6 the hand is a free pair of its own, 4-5 cm from the truth, but it stays
+    still, so it is static skin, and the hand-over since the start waits for fresh skin;
+    once the hand moves, the board piece's point moves too, and the window has closed.
+    A free point 15 cm or more in front of a track still since the start is taken though
+    it is static skin (the real hand in front of the board): over frames 42-49, 0.34 m
+    off without it, 0.016-0.017 m with it (tracker seeds 0-2)."""
+    from bimimic.capture.recording import open_recording
+
+    folder = make_recording(tmp_path / "p03", "pouring", 9300, frames=50, demo_no=3, benchmark=True)
+    rec = open_recording(folder)
+
+    def late_error(front_m: float, seed: int) -> float:
+        return _late_error(rec, folder, {"identity": {"still_front_m": front_m}}, seed, 42)
+
+    assert late_error(0.0, 0) > 0.2  # the control: the board's piece all along
+    assert max(late_error(0.15, s) for s in (0, 1)) < 0.06
+    assert TrackerOptions().identity.still_front_m == 0.15
+
+
 def test_a_start_hand_merged_with_a_board_is_cut_out_along_its_outline(tmp_path: Path) -> None:
     """Synthetic seed 2000, unscrewing no. 5 (as the benchmark renders it): the right hand
     rests, for its first 78 frames, in front of a pink board between arm and torso, one

@@ -142,6 +142,11 @@ class IdentityOptions:
     #: two recordings of 165 and changed no other, docs/TRACKING.md)
     still_again_s: float = 0.5
     handover_frames: int = 3
+    #: a track still since the start is handed over to a point on static skin
+    #: too where that point lies this far (m) or more in front of it (body
+    #: frame): the real hand, still itself, is static skin, and the board the
+    #: start took lies behind it (0 = off; the 15 cm of ``still_again_s``)
+    still_front_m: float = 0.15
     #: the blobs picked at initialisation leave the static map only where they
     #: have the person's own colours (not the piece of a box a hand merged with)
     release_person_skin: bool = True
@@ -287,6 +292,8 @@ class IdentityOptions:
             raise ValueError(f"still_again_s must be >= 0 (0 = off), got {self.still_again_s}")
         if not self.still_m > 0:
             raise ValueError(f"still_m must be positive, got {self.still_m}")
+        if not self.still_front_m >= 0:
+            raise ValueError(f"still_front_m must be >= 0 (0 = off), got {self.still_front_m}")
         if not self.handover_frames >= 1:
             raise ValueError(f"handover_frames must be >= 1, got {self.handover_frames}")
         above = tuple(self.torso_fit_above_m)

@@ -1580,6 +1580,9 @@ class BodyTracker:
         its point has been skin since the first frame (a hand come to rest
         is on pixels it moved onto) and to a point 15 cm or more in front of
         it in the body frame (skin-coloured background is behind the person).
+        With ``still_front_m``, a track still since the start also takes a point
+        on static skin that far in front of it: the real hand, still itself, is
+        static skin, and the board the start took lies behind it.
         """
         io = self.opts.identity
         again = io.still_again_s > 0
@@ -1640,7 +1643,13 @@ class BodyTracker:
             share = np.ones(len(obs))
             for k in np.flatnonzero(ok):
                 share[k] = self._static_share(obs.points[k], obs.radius_m[k])
-            ok &= share < 0.25
+            fresh = share < 0.25
+            if not st.again and io.still_front_m > 0:
+                # a still hand is static skin itself; the board the start took
+                # lies behind it
+                R, _ = body_to_track(self.prev_estimates[-1][None])
+                fresh |= (obs.points - st.start) @ R[0][:, 0] >= io.still_front_m
+            ok &= fresh
             if st.candidate is not None:  # the same thing as last frame's, not a flicker
                 ok &= np.linalg.norm(obs.points - st.candidate, axis=1) <= 0.1
             if not ok.any():
