@@ -80,6 +80,10 @@ def test_a_320x240_recording_is_tracked_with_its_pixel_sizes_scaled(tmp_path: Pa
             for a in ("left", "right")
         ]
 
-    # the control: the sizes of a 640 px image, which 1280 -> 320 gives back
-    assert max(late_errors(TrackerOptions().scaled_to_width(1280))) > 0.1
-    assert max(late_errors(TrackerOptions())) < 0.035
+    # the control: the sizes of a 640 px image, which 1280 -> 320 gives back.  The sleeve
+    # cue is off in both: it keeps this recording's hands within 7 cm even with the
+    # wrong sizes, and this test is about the sizes
+    off = {"likelihood": {"sleeve_sigma_px": 0.0}}
+    assert max(late_errors(TrackerOptions.from_dict(off).scaled_to_width(1280))) > 0.1
+    assert max(late_errors(TrackerOptions.from_dict(off))) < 0.035
+    assert max(late_errors(TrackerOptions())) < 0.035  # and the defaults

@@ -367,6 +367,14 @@ class LikelihoodOptions:
     #: cap of its predicted hand: the hand is hidden there (behind a bottle), and
     #: the particles that stray onto other skin (the neck) would win
     region_skip_hidden: bool = True
+    #: sleeve-region cue: each upper arm's axis, at these fractions from the
+    #: shoulder, should project onto its sleeve's colour (learnt below the
+    #: shoulder, ``filter.sleeve_threshold``) in both images; px distance to the
+    #: nearest such pixel, capped (0 = off).  A forearm toward the cameras leaves
+    #: the swivel to the contour, which a textured box beside the arm can win
+    sleeve_sigma_px: float = 10.0
+    sleeve_cap_px: float = 18.0
+    sleeve_fractions: tuple[float, ...] = (0.3, 0.5, 0.7)
     #: "none": the paper's formula; "range": each term scaled to [0,1] over the
     #: particles per frame, as IVT's demos do (adaptive sharpness)
     normalisation: str = "none"
@@ -378,6 +386,16 @@ class LikelihoodOptions:
             raise ValueError(f"end_on_scale must be >= 0 (0 = off), got {self.end_on_scale}")
         if self.sigma_d <= 0 or self.sigma_g <= 0:
             raise ValueError("sigma_d and sigma_g must be positive")
+        if not self.sleeve_sigma_px >= 0:
+            raise ValueError(f"sleeve_sigma_px must be >= 0 (0 = off), got {self.sleeve_sigma_px}")
+        if not self.sleeve_cap_px > 0:
+            raise ValueError(f"sleeve_cap_px must be > 0, got {self.sleeve_cap_px}")
+        f = tuple(float(x) for x in self.sleeve_fractions)
+        if not f or not all(0.0 <= x <= 1.0 for x in f):
+            raise ValueError(
+                f"sleeve_fractions must be numbers in [0, 1], got {self.sleeve_fractions!r}"
+            )
+        self.sleeve_fractions = f
 
 
 @dataclass
@@ -471,7 +489,7 @@ PIXEL_LENGTHS: dict[str, tuple[str, ...]] = {
     "skin": ("open_kernel", "close_kernel", "person_grow_px"),
     "stereo": ("max_epipolar_px", "refine_search_px", "refine_rows_px"),
     "gradient": ("dilate", "blur"),
-    "likelihood": ("region_sigma_px", "region_cap_px"),
+    "likelihood": ("region_sigma_px", "region_cap_px", "sleeve_sigma_px", "sleeve_cap_px"),
 }
 PIXEL_AREAS: dict[str, tuple[str, ...]] = {
     "skin": ("min_area", "max_area"),

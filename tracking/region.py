@@ -18,7 +18,10 @@ from bimimic.tracking.contour import ViewGeometry, sample_image
 
 
 def skin_closeness(
-    mask: np.ndarray, cap_px: float, box: tuple[int, int, int, int] | None = None
+    mask: np.ndarray,
+    cap_px: float,
+    box: tuple[int, int, int, int] | None = None,
+    precise: bool = True,
 ) -> np.ndarray:
     """uint8 image: 255 on skin, falling linearly to 0 at ``cap_px`` from the nearest skin pixel.
 
@@ -28,6 +31,8 @@ def skin_closeness(
     pixel further than the cap from all skin is 0 anyway, and a pixel
     within it has its nearest skin pixel inside, so the values are those of
     the whole box bit for bit (test set: 2.2-2.5 -> 1.4-1.8 ms per call).
+    ``precise=False``: OpenCV's 5x5 distance mask (~1 % off the Euclidean
+    distance, 4 x faster).
     """
     h, w = mask.shape
     x0, y0, x1, y1 = (0, 0, w, h) if box is None else box
@@ -42,16 +47,40 @@ def skin_closeness(
     m = int(np.ceil(cap_px)) + 1
     sx0, sy0 = max(bx - m, 0), max(by - m, 0)
     sx1, sy1 = min(bx + bw + m, x1 - x0), min(by + bh + m, y1 - y0)
-    out[y0 + sy0 : y0 + sy1, x0 + sx0 : x0 + sx1] = _capped_closeness(sub[sy0:sy1, sx0:sx1], cap_px)
+    out[y0 + sy0 : y0 + sy1, x0 + sx0 : x0 + sx1] = _capped_closeness(
+        sub[sy0:sy1, sx0:sx1], cap_px, precise
+    )
     return out
 
 
-def _capped_closeness(mask: np.ndarray, cap_px: float) -> np.ndarray:
+def _capped_closeness(mask: np.ndarray, cap_px: float, precise: bool = True) -> np.ndarray:
     """:func:`skin_closeness` of a mask holding skin, computed over all of it."""
-    d = cv2.distanceTransform(cv2.bitwise_not(mask), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    kind = cv2.DIST_MASK_PRECISE if precise else cv2.DIST_MASK_5
+    d = cv2.distanceTransform(cv2.bitwise_not(mask), cv2.DIST_L2, kind)
     np.minimum(d, cap_px, out=d)
     # 255 - 255 d / cap, rounded to uint8 in one pass (it takes |.|: hence the cap first)
     return cv2.convertScaleAbs(d, alpha=-255.0 / cap_px, beta=255.0)
+
+
+def colour_mask(
+    image: np.ndarray, colour_bgr: np.ndarray, threshold: float, box: tuple[int, int, int, int]
+) -> np.ndarray:
+    """uint8 mask, 255 where a BGR image lies within ``threshold`` of ``colour_bgr`` in each
+    channel, inside ``box`` (x0, y0, x1, y1) only.
+
+    A box in BGR, not a distance in Lab: the Lab conversion alone took ~1 ms
+    per 240 x 240 box, three times the rest of the sleeve cue.
+    """
+    h, w = image.shape[:2]
+    x0, y0, x1, y1 = max(box[0], 0), max(box[1], 0), min(box[2], w), min(box[3], h)
+    out = np.zeros((h, w), np.uint8)
+    if x1 <= x0 or y1 <= y0:
+        return out
+    c = np.asarray(colour_bgr, np.float64)
+    lo = np.clip(np.ceil(c - threshold), 0, 255)
+    hi = np.clip(np.floor(c + threshold), 0, 255)
+    out[y0:y1, x0:x1] = cv2.inRange(image[y0:y1, x0:x1], lo, hi)
+    return out
 
 
 def region_term(

@@ -43,6 +43,12 @@ def sleeve_colour(
     return np.median(lab, axis=0)
 
 
+def sleeve_bgr(lab: np.ndarray) -> np.ndarray:
+    """(3,) the BGR colour of a (3,) OpenCV 8-bit Lab colour (:func:`sleeve_colour`'s)."""
+    px = np.clip(np.round(np.asarray(lab, np.float64)), 0, 255).astype(np.uint8)
+    return cv2.cvtColor(px.reshape(1, 1, 3), cv2.COLOR_LAB2BGR)[0, 0].astype(np.float64)
+
+
 def outer_edges(
     image: np.ndarray,
     uv: np.ndarray,

@@ -55,12 +55,13 @@ from bimimic.tracking.likelihood import (
 from bimimic.tracking.merged import cut_along_edges, inscribed_discs, split_touching
 from bimimic.tracking.options import PIXEL_OPTIONS_WIDTH, SkinOptions, TrackerOptions
 from bimimic.tracking.particle_filter import ParticleFilter
-from bimimic.tracking.region import hand_on_skin, region_term, skin_closeness
+from bimimic.tracking.region import colour_mask, hand_on_skin, region_term, skin_closeness
 from bimimic.tracking.resampling import normalise_log_weights, systematic_resample
 from bimimic.tracking.shoulder_yaw import (
     COLOUR_ROW,
     ROW_FRACTIONS,
     shoulder_depth_offset,
+    sleeve_bgr,
     sleeve_colour,
     yaw_correction,
 )
@@ -99,6 +100,9 @@ _HEAD_BACK_FRAMES = 5
 _SAME_POINT_M = 0.03
 #: how far in front of a track come to rest (body frame) the point it is handed over to lies
 _AGAIN_FORWARD_M = 0.15
+#: how far (m) the particles' upper arms reach beyond the predicted one, for the box
+#: of the sleeve-region cue
+_SLEEVE_SPREAD_M = 0.15
 #: the shoulders' depth is read only where the upper arm runs within 40 deg of vertical
 _TAN_40 = float(np.tan(np.radians(40.0)))
 #: a yaw measured further than this (rad) from the estimate is no measurement
@@ -299,6 +303,8 @@ class BodyTracker:
         self._head_back = 0
         #: per arm, the sleeve's Lab colour near the shoulder (``filter.shoulder_yaw``)
         self._sleeve: dict[str, np.ndarray | None] = dict.fromkeys(ARMS)
+        #: per arm, whether the shirt lies outside the sleeve's colour (the sleeve cue's use)
+        self._sleeve_apart: dict[str, bool] = dict.fromkeys(ARMS, False)
         self._yaw_measured: list[float] = []  # the torso's yaw from the shoulders' depth
         self._setup_model()
 
@@ -420,10 +426,12 @@ class BodyTracker:
         gradients: list[np.ndarray],
         regions: list[np.ndarray] | None = None,
         region_views: dict[str, list[bool]] | None = None,
+        sleeves: dict[str, list[np.ndarray]] | None = None,
     ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """Per-partition (P,3) log-likelihood terms (torso, left, right), per-limb g, points.
 
         ``region_views``: per arm, the views whose skin-region term counts (default all).
+        ``sleeves``: per arm, each view's sleeve closeness (``_sleeve_regions``).
         """
         pts = self.model_points(state)
         lo = self.opts.likelihood
@@ -453,7 +461,77 @@ class BodyTracker:
                     lo.region_sigma_px,
                     (region_views or {}).get(arm),
                 )
+        for k, arm in ((1, "left"), (2, "right")):
+            if sleeves and arm in sleeves:
+                parts[:, k] += region_term(
+                    self.views,
+                    sleeves[arm],
+                    self._upper_arm_axis(pts, arm),
+                    lo.sleeve_cap_px,
+                    lo.sleeve_sigma_px,
+                )
         return parts + self._torso_prior(state)[:, None] * (np.arange(3) == 0), g, pts
+
+    def _shirt_share(self, image: np.ndarray, arm: str, estimate: np.ndarray) -> float:
+        """The share of the chest's pixels (left image) in the arm's sleeve colour box.
+
+        Where the shirt has the sleeves' colour, the sleeve cue cannot tell the
+        upper arm from the torso behind it: an arm swung in over the torso
+        costs nothing and one swung out costs the cap, so the cue pulls the
+        arms in (the plain 40-frame test recording: shoulder MAE 4.2-4.6 ->
+        5.2-5.7 deg per joint).
+        """
+        R, o = body_to_track(estimate[None])
+        chest = R[0] @ np.array([0.0, 0.0, -0.1 * self.body.height_m]) + o[0]
+        uv = project_points(self.views[0], chest[None])[0]
+        z = float((self.views[0].R @ chest + self.views[0].t)[2])
+        if not np.isfinite(uv).all() or z <= 0.1:
+            return 1.0
+        half = max(int(float(self.views[0].camera.K[0, 0]) * 0.04 / z), 1)
+        box = (int(uv[0]) - half, int(uv[1]) - half, int(uv[0]) + half + 1, int(uv[1]) + half + 1)
+        mask = colour_mask(
+            image, sleeve_bgr(self._sleeve[arm]), self.opts.filter.sleeve_threshold, box
+        )
+        x0, y0 = max(box[0], 0), max(box[1], 0)
+        patch = mask[y0 : box[3], x0 : box[2]]
+        return float((patch > 0).mean()) if patch.size else 1.0
+
+    def _upper_arm_axis(self, pts: dict[str, np.ndarray], arm: str) -> np.ndarray:
+        """(P, M, 3) points on each particle's upper-arm axis at ``likelihood.sleeve_fractions``."""
+        s, e = pts[f"{arm}_shoulder"], pts[f"{arm}_elbow"]
+        f = np.asarray(self.opts.likelihood.sleeve_fractions)
+        return s[:, None, :] + f[None, :, None] * (e - s)[:, None, :]
+
+    def _sleeve_regions(
+        self, images: tuple[np.ndarray, np.ndarray], pred: dict[str, np.ndarray], arms: list[str]
+    ) -> dict[str, list[np.ndarray]]:
+        """Per arm of ``arms`` whose sleeve colour is known, each view's closeness to it.
+
+        Computed only in a box round the predicted upper arm, widened by the
+        particles' spread round it (``_SLEEVE_SPREAD_M``) and the cap: a whole
+        shoulder's reach cost ~4 ms a frame.
+        """
+        lo, fo = self.opts.likelihood, self.opts.filter
+        out: dict[str, list[np.ndarray]] = {}
+        for arm in arms:
+            if self._sleeve[arm] is None or not self._sleeve_apart[arm]:
+                continue
+            colour = sleeve_bgr(self._sleeve[arm])
+            X = np.stack([pred[f"{arm}_shoulder"][0], pred[f"{arm}_elbow"][0]])
+            closeness = []
+            for view, img in zip(self.views, images, strict=True):
+                uv = project_points(view, X[None])[0]
+                z = (X @ view.R.T + view.t)[:, 2]
+                if not np.isfinite(uv).all() or z.min() <= 0.1:
+                    closeness.append(np.zeros(img.shape[:2], np.uint8))
+                    continue
+                pad = float(view.camera.K[0, 0]) * _SLEEVE_SPREAD_M / z.min() + lo.sleeve_cap_px
+                a, b = uv.min(axis=0) - pad, uv.max(axis=0) + pad
+                box = (int(a[0]), int(a[1]), int(b[0]) + 1, int(b[1]) + 1)
+                mask = colour_mask(img, colour, fo.sleeve_threshold, box)
+                closeness.append(skin_closeness(mask, lo.sleeve_cap_px, box, precise=False))
+            out[arm] = closeness
+        return out
 
     def _hand_ends(self, pts: dict[str, np.ndarray], arm: str) -> np.ndarray:
         """(P, 2, 3) each particle's TCP and fingertip end of the arm's hand."""
@@ -529,6 +607,8 @@ class BodyTracker:
                 self._sleeve[arm] = sleeve_colour(
                     images[0], uv[0][c], 0.6 * focal * radius[c] / A[c, 2]
                 )
+                if self._sleeve[arm] is not None:
+                    self._sleeve_apart[arm] = self._shirt_share(images[0], arm, estimate) < 0.5
                 return
             # away from the other shoulder, in each view
             outward = tuple(float(np.sign(q[j * n, 0] - q[2 * n + 1 - j, 0])) for q in uvs)
@@ -1829,6 +1909,7 @@ class BodyTracker:
             self.missing_head = self._lost = 0
             self.missing_hand = dict.fromkeys(ARMS, 0)
             self._sleeve, self._yaw_measured = dict.fromkeys(ARMS), []
+            self._sleeve_apart = dict.fromkeys(ARMS, False)
         t0 = _time.perf_counter()
         # the last estimate's body points, for the cues that look where the person was
         self._prev_points = (
@@ -2010,6 +2091,13 @@ class BodyTracker:
                     region_views[arm] = hand_on_skin(
                         self.views, regions, self._hand_ends(pred, arm)[0]
                     )
+        sleeves = None
+        if lo.sleeve_sigma_px > 0 and self.pf is not None and not started_now:
+            # only for an arm whose hand is seen: the sleeve fixes the swivel round
+            # the shoulder-hand line, and an arm without its hand, left to the sleeve
+            # and the contour, was carried onto the shirt of the sleeve's colour
+            seen = [a for a in ARMS if observed[a] is not None]
+            sleeves = self._sleeve_regions((left, right), pred, seen)
         t1 = self.timers.add("cues", t0)
 
         pf = self.pf
@@ -2047,7 +2135,9 @@ class BodyTracker:
             elif layer > 0:
                 pf.diffuse(self._diffusion_std(velocity) * (0.5**layer))
             t1 = self.timers.add("prediction", t1)
-            parts, _, _ = self._likelihood(pf.particles, observed, grads, regions, region_views)
+            parts, _, _ = self._likelihood(
+                pf.particles, observed, grads, regions, region_views, sleeves
+            )
             pf.weight(parts.sum(axis=1), betas[layer])
             t1 = self.timers.add("likelihood", t1)
             if layer < layers - 1:
