@@ -369,7 +369,8 @@ class LikelihoodOptions:
     region_skip_hidden: bool = True
     #: sleeve-region cue: each upper arm's axis, at these fractions from the
     #: shoulder, should project onto its sleeve's colour (learnt below the
-    #: shoulder, ``filter.sleeve_threshold``) in both images; px distance to the
+    #: shoulder by the yaw cue, ``filter.shoulder_yaw``; ``filter.sleeve_threshold``
+    #: per BGR channel) in both images, where the shirt differs; px distance to the
     #: nearest such pixel, capped (0 = off).  A forearm toward the cameras leaves
     #: the swivel to the contour, which a textured box beside the arm can win
     sleeve_sigma_px: float = 10.0
