@@ -303,8 +303,9 @@ class BodyTracker:
         self._head_back = 0
         #: per arm, the sleeve's Lab colour near the shoulder (``filter.shoulder_yaw``)
         self._sleeve: dict[str, np.ndarray | None] = dict.fromkeys(ARMS)
-        #: per arm, whether the shirt lies outside the sleeve's colour (the sleeve cue's use)
-        self._sleeve_apart: dict[str, bool] = dict.fromkeys(ARMS, False)
+        #: per arm, the sleeve's BGR colour for the sleeve cue (None: not learnt, or the
+        #: shirt has it too)
+        self._sleeve_cue: dict[str, np.ndarray | None] = dict.fromkeys(ARMS)
         self._yaw_measured: list[float] = []  # the torso's yaw from the shoulders' depth
         self._setup_model()
 
@@ -472,8 +473,10 @@ class BodyTracker:
                 )
         return parts + self._torso_prior(state)[:, None] * (np.arange(3) == 0), g, pts
 
-    def _shirt_share(self, image: np.ndarray, arm: str, estimate: np.ndarray) -> float:
-        """The share of the chest's pixels (left image) in the arm's sleeve colour box.
+    def _shirt_share(
+        self, image: np.ndarray, colour_bgr: np.ndarray, estimate: np.ndarray
+    ) -> float:
+        """The share of the chest's pixels (left image) in a sleeve's colour box.
 
         Where the shirt has the sleeves' colour, the sleeve cue cannot tell the
         upper arm from the torso behind it: an arm swung in over the torso
@@ -489,9 +492,7 @@ class BodyTracker:
             return 1.0
         half = max(int(float(self.views[0].camera.K[0, 0]) * 0.04 / z), 1)
         box = (int(uv[0]) - half, int(uv[1]) - half, int(uv[0]) + half + 1, int(uv[1]) + half + 1)
-        mask = colour_mask(
-            image, sleeve_bgr(self._sleeve[arm]), self.opts.filter.sleeve_threshold, box
-        )
+        mask = colour_mask(image, colour_bgr, self.opts.filter.sleeve_threshold, box)
         x0, y0 = max(box[0], 0), max(box[1], 0)
         patch = mask[y0 : box[3], x0 : box[2]]
         return float((patch > 0).mean()) if patch.size else 1.0
@@ -505,7 +506,7 @@ class BodyTracker:
     def _sleeve_regions(
         self, images: tuple[np.ndarray, np.ndarray], pred: dict[str, np.ndarray], arms: list[str]
     ) -> dict[str, list[np.ndarray]]:
-        """Per arm of ``arms`` whose sleeve colour is known, each view's closeness to it.
+        """Per arm of ``arms`` with a sleeve colour for the cue, each view's closeness to it.
 
         Computed only in a box round the predicted upper arm, widened by the
         particles' spread round it (``_SLEEVE_SPREAD_M``) and the cap: a box
@@ -514,9 +515,9 @@ class BodyTracker:
         lo, fo = self.opts.likelihood, self.opts.filter
         out: dict[str, list[np.ndarray]] = {}
         for arm in arms:
-            if self._sleeve[arm] is None or not self._sleeve_apart[arm]:
+            colour = self._sleeve_cue[arm]
+            if colour is None:
                 continue
-            colour = sleeve_bgr(self._sleeve[arm])
             X = np.stack([pred[f"{arm}_shoulder"][0], pred[f"{arm}_elbow"][0]])
             closeness = []
             for view, img in zip(self.views, images, strict=True):
@@ -608,7 +609,9 @@ class BodyTracker:
                     images[0], uv[0][c], 0.6 * focal * radius[c] / A[c, 2]
                 )
                 if self._sleeve[arm] is not None:
-                    self._sleeve_apart[arm] = self._shirt_share(images[0], arm, estimate) < 0.5
+                    bgr = sleeve_bgr(self._sleeve[arm])
+                    if self._shirt_share(images[0], bgr, estimate) < 0.5:
+                        self._sleeve_cue[arm] = bgr
                 return
             # away from the other shoulder, in each view
             outward = tuple(float(np.sign(q[j * n, 0] - q[2 * n + 1 - j, 0])) for q in uvs)
@@ -1670,6 +1673,8 @@ class BodyTracker:
         H = self.body.height_m
         lo, hi = HAND_RADIUS_H
         r_min, r_max = max(lo * H, self._speck_m), hi * H
+        # the body frame's forward axis: skin-coloured background lies behind the person
+        forward = body_to_track(self.prev_estimates[-1][None])[0][0][:, 0]
         for arm in ARMS:
             st = self._still[arm]
             if arm not in self.ids.tracks:
@@ -1718,8 +1723,7 @@ class BodyTracker:
             if st.again:
                 # skin-coloured background lies behind the person: the real hand
                 # of a track come to rest on it is in front of it
-                R, _ = body_to_track(self.prev_estimates[-1][None])
-                ok &= (obs.points - st.start) @ R[0][:, 0] >= _AGAIN_FORWARD_M
+                ok &= (obs.points - st.start) @ forward >= _AGAIN_FORWARD_M
             share = np.ones(len(obs))
             for k in np.flatnonzero(ok):
                 share[k] = self._static_share(obs.points[k], obs.radius_m[k])
@@ -1727,8 +1731,7 @@ class BodyTracker:
             if not st.again and io.still_front_m > 0:
                 # a still hand is static skin itself; the board the start took
                 # lies behind it
-                R, _ = body_to_track(self.prev_estimates[-1][None])
-                fresh |= (obs.points - st.start) @ R[0][:, 0] >= io.still_front_m
+                fresh |= (obs.points - st.start) @ forward >= io.still_front_m
             ok &= fresh
             if st.candidate is not None:  # the same thing as last frame's, not a flicker
                 ok &= np.linalg.norm(obs.points - st.candidate, axis=1) <= 0.1
@@ -1909,7 +1912,7 @@ class BodyTracker:
             self.missing_head = self._lost = 0
             self.missing_hand = dict.fromkeys(ARMS, 0)
             self._sleeve, self._yaw_measured = dict.fromkeys(ARMS), []
-            self._sleeve_apart = dict.fromkeys(ARMS, False)
+            self._sleeve_cue = dict.fromkeys(ARMS)
         t0 = _time.perf_counter()
         # the last estimate's body points, for the cues that look where the person was
         self._prev_points = (
